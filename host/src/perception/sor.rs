@@ -23,7 +23,7 @@
 use super::Point3;
 use super::error::FilterError;
 use super::grid::Grid;
-use super::knn::{Knn, knn_cell_size};
+use super::knn::{Knn, MeanDistance, knn_cell_size};
 use super::neighbours::NeighbourLists;
 
 /// Reusable state of the statistical outlier filter.
@@ -33,6 +33,7 @@ pub struct StatisticalOutlierFilter {
     probe: Grid,
     knn: Knn,
     avg: Vec<f64>,
+    bounded: Vec<MeanDistance>,
 }
 
 impl StatisticalOutlierFilter {
@@ -59,6 +60,17 @@ impl StatisticalOutlierFilter {
         let n = points.len();
         if n == 0 {
             return Ok(Vec::new());
+        }
+        // The f32 means decide every point unless one lies within their error of the
+        // threshold (rare: the band is a few nanometres wide); then the exact search.
+        let h = knn_cell_size(points, neighbors, &mut self.probe);
+        self.grid.build(points, h)?;
+        self.bounded.clear();
+        self.bounded.resize(n, MeanDistance::default());
+        self.knn
+            .mean_distances(&self.grid, neighbors, &mut self.bounded);
+        if let Some(kept) = keep_by_bounded_threshold(&self.bounded, std_ratio) {
+            return Ok(kept);
         }
         self.mean_distances(points, neighbors, None)?;
         Ok(keep_by_threshold(&self.avg, std_ratio))
@@ -134,32 +146,68 @@ impl StatisticalOutlierFilter {
     }
 }
 
-/// Open3D's cloud-level statistics and threshold over the per-point mean distances.
-fn keep_by_threshold(avg: &[f64], std_ratio: f64) -> Vec<usize> {
-    let n = avg.len();
+/// Open3D's cloud-level threshold `mean + std_ratio · std` over the per-point mean
+/// distances (all sums sequential in input order).
+fn threshold(avg: impl Iterator<Item = f64> + Clone, n: usize, std_ratio: f64) -> f64 {
     // Every point has at least itself as a neighbour, so Open3D's "valid" count is n.
     let valid = n as f64;
     let mut sum = 0.0;
-    for &a in avg {
+    for a in avg.clone() {
         if a > 0.0 {
             sum += a;
         }
     }
     let mean = sum / valid;
     let mut sq = 0.0;
-    for &a in avg {
+    for a in avg {
         if a > 0.0 {
             sq += (a - mean) * (a - mean);
         }
     }
     // n = 1 gives 0/0 = NaN, so nothing passes the threshold: Open3D behaves the same.
     let std = (sq / (valid - 1.0)).sqrt();
-    let threshold = mean + std_ratio * std;
+    mean + std_ratio * std
+}
+
+/// Open3D's decision over the exact per-point mean distances.
+fn keep_by_threshold(avg: &[f64], std_ratio: f64) -> Vec<usize> {
+    let threshold = threshold(avg.iter().copied(), avg.len(), std_ratio);
     avg.iter()
         .enumerate()
         .filter(|&(_, &a)| a > 0.0 && a < threshold)
         .map(|(i, _)| i)
         .collect()
+}
+
+/// Open3D's decision from means known within their error bounds, or `None` if some point
+/// is not decided by them. Every inexact mean is known to be > 0, so the set of points in
+/// the sums is the exact one; each term moves by at most `E` (the largest bound), so the
+/// mean moves by at most `E`, the deviations by `2E` each and the standard deviation by at
+/// most `2E·sqrt(n / (n − 1))`. A relative `1e-10` covers the rounding of both sides' sums.
+fn keep_by_bounded_threshold(means: &[MeanDistance], std_ratio: f64) -> Option<Vec<usize>> {
+    let n = means.len();
+    let t = threshold(means.iter().map(|m| m.mean), n, std_ratio);
+    let e = means.iter().fold(0.0f64, |m, v| m.max(v.err));
+    let spread = if n > 1 {
+        (n as f64 / (n as f64 - 1.0)).sqrt()
+    } else {
+        1.0
+    };
+    let dt = e * (1.0 + 2.0 * std_ratio * spread) * (1.0 + 1e-6) + 1e-10 * t.abs();
+    let mut kept = Vec::with_capacity(n);
+    for (i, m) in means.iter().enumerate() {
+        if m.err == 0.0 && m.mean <= 0.0 {
+            continue;
+        }
+        // NaN (a one-point cloud) decides nothing, like an interval across the threshold.
+        let removed = m.mean - m.err > t + dt;
+        if m.mean + m.err < t - dt {
+            kept.push(i);
+        } else if !removed {
+            return None;
+        }
+    }
+    Some(kept)
 }
 
 /// One-shot statistical outlier removal; see the module docs for the exact semantics.
@@ -206,6 +254,55 @@ mod tests {
         let got = statistical_outlier_removal(&pts, 20, 2.0).unwrap();
         assert_eq!(got, reference(&pts, 20, 2.0));
         assert!(got.len() < pts.len() && got.len() > 700);
+    }
+
+    #[test]
+    fn f32_path_matches_the_exact_semantics_on_many_clouds() {
+        for seed in 0..12 {
+            let mut r = crate::rng::Rng::seed_from_u64(100 + seed);
+            let n = 300 + 150 * seed as usize;
+            let mut pts: Vec<Point3> = (0..n)
+                .map(|_| {
+                    [
+                        r.normal() * 0.03,
+                        r.normal() * 0.01,
+                        r.normal() * 0.001 + 0.7,
+                    ]
+                })
+                .collect();
+            for _ in 0..n / 40 {
+                pts.push([r.next_f64() - 0.5, r.next_f64() - 0.5, r.next_f64()]);
+            }
+            pts.extend([pts[1]; 4]);
+            let k = [5, 12, 20, 30][seed as usize % 4];
+            let ratio = [0.5, 1.0, 2.0][seed as usize % 3];
+            let got = statistical_outlier_removal(&pts, k, ratio).unwrap();
+            assert_eq!(
+                got,
+                reference(&pts, k, ratio),
+                "seed {seed} k {k} ratio {ratio}"
+            );
+        }
+    }
+
+    #[test]
+    fn bounded_decision_defers_points_within_the_error_of_the_threshold() {
+        let exact = |v: f64| MeanDistance { mean: v, err: 0.0 };
+        let mut means: Vec<MeanDistance> = (1..=50).map(|i| exact(i as f64 * 1e-3)).collect();
+        let t = threshold(means.iter().map(|m| m.mean), means.len(), 1.0);
+        let all_exact = keep_by_bounded_threshold(&means, 1.0).unwrap();
+        let plain: Vec<f64> = means.iter().map(|m| m.mean).collect();
+        assert_eq!(all_exact, keep_by_threshold(&plain, 1.0));
+        // An error bound wide enough to reach the threshold leaves points undecided.
+        let near = means
+            .iter()
+            .map(|m| (m.mean - t).abs())
+            .fold(f64::INFINITY, f64::min);
+        means[0].err = 0.5 * near;
+        assert_eq!(keep_by_bounded_threshold(&means, 1.0), None);
+        // A tight bound decides every point, as the exact rule does.
+        means[0].err = 1e-12;
+        assert_eq!(keep_by_bounded_threshold(&means, 1.0).unwrap(), all_exact);
     }
 
     #[test]

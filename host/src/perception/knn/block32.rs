@@ -9,12 +9,18 @@
 //! recomputed in f64 and, if more than k, selected exactly. The threshold comes from
 //! vectorised counts, starting from the previous query's k-th distance.
 
+use glam::{DVec4, Vec4};
+
 use super::Knn;
 use crate::perception::Point3;
 use crate::perception::grid::{Grid, dist2};
 
 /// Lanes of the distance and count loops.
 const LANES: usize = 8;
+/// Lanes of one SSE register of f32, for loops that LLVM keeps in registers.
+const SSE: usize = 4;
+/// Values per step of the SSE loops (four registers); the block is padded to it.
+const WIDE: usize = 16;
 /// Relative coordinates beyond this go to the f64 fallback (f32 squares would overflow).
 const MAX_REL: f64 = 1e15;
 /// Count refinements of the threshold per query.
@@ -37,6 +43,8 @@ pub(super) struct Block32 {
     origin: Point3,
     /// Bound of the f32 distance error (metres²).
     eps: f64,
+    /// Bound (metres) of every gathered point's offset from `origin`, along each axis.
+    half_extent: f64,
     /// f32 squared distances of the last pass.
     d: Vec<f32>,
     /// Scratch of the compaction: one bit per lane, and the kept lanes.
@@ -87,10 +95,11 @@ impl Block32 {
 
     /// Pads the block and sets its error bound; every pushed point lies in a cell at most
     /// `reach` cells from the origin's cell along each axis.
+    #[inline]
     pub fn finish(&mut self, grid: &Grid, reach: i64) {
         self.len = self.pos.len();
         // Padding: f32::MAX coordinates give an infinite distance, beyond every threshold.
-        let padded = self.len.next_multiple_of(LANES);
+        let padded = self.len.next_multiple_of(WIDE);
         for v in [&mut self.x, &mut self.y, &mut self.z] {
             v.resize(padded, f32::MAX);
         }
@@ -98,16 +107,59 @@ impl Block32 {
         self.d.resize(padded, 0.0);
         self.masks.resize(padded / LANES, 0);
         self.idx.resize(padded, 0);
+        self.set_bound(grid, reach);
+    }
+
+    /// Gathers the grid's sorted points `s0..e0` of every span, relative to the centre
+    /// of cell `c`, as [`Self::begin`], [`Self::push_span`] and [`Self::finish`] do but
+    /// without positions (for the k-nearest sums, which never ask which point is which).
+    #[inline]
+    pub fn gather_coords(&mut self, grid: &Grid, c: [i64; 3], spans: &[(usize, usize)]) {
+        for a in 0..3 {
+            self.origin[a] = grid.cell_lo(c[a], a) + 0.5 * grid.h;
+        }
+        let total: usize = spans.iter().map(|&(s0, e0)| e0 - s0).sum();
+        let padded = total.next_multiple_of(WIDE);
+        let o = self.origin;
+        for v in [&mut self.x, &mut self.y, &mut self.z] {
+            v.resize(padded, 0.0);
+            // Padding: f32::MAX coordinates give an infinite distance.
+            v[total..].fill(f32::MAX);
+        }
+        let (xs, ys, zs) = (
+            &mut self.x[..total],
+            &mut self.y[..total],
+            &mut self.z[..total],
+        );
+        let mut at = 0;
+        for &(s0, e0) in spans {
+            for (j, p) in (at..).zip(&grid.pts[s0..e0]) {
+                xs[j] = (p[0] - o[0]) as f32;
+                ys[j] = (p[1] - o[1]) as f32;
+                zs[j] = (p[2] - o[2]) as f32;
+            }
+            at += e0 - s0;
+        }
+        self.pos.clear();
+        self.d.resize(padded, 0.0);
+        self.len = total;
+        self.set_bound(grid, 1);
+    }
+
+    /// Sets the error bounds for points at most `reach` cells from the origin's cell.
+    fn set_bound(&mut self, grid: &Grid, reach: i64) {
         // Every point lies within (reach + 0.5) h of the origin along each axis, up to the
         // rounding of its cell assignment (relative 2⁻⁵³ of the grid's extent, at most 2²⁰
-        // cells) and of the origin itself; half a cell more covers both.
+        // cells) and of the origin itself, which the last term covers many times over.
         let extent = (0..3).map(|a| grid.dims[a] as f64).fold(0.0, f64::max) * grid.h;
         let mag = self.origin.iter().fold(0.0f64, |m, &v| m.max(v.abs()));
-        let l = (reach as f64 + 1.0) * grid.h + 8.0 * f64::EPSILON * (mag + extent + grid.h);
+        let l = (reach as f64 + 0.5) * grid.h * (1.0 + 1e-9)
+            + 64.0 * f64::EPSILON * (mag + extent + grid.h);
         if l.is_nan() || l > MAX_REL {
             self.len = 0;
         }
         self.eps = eps_bound(l);
+        self.half_extent = l;
     }
 
     /// Number of real points in the block (0 when the block cannot use f32).
@@ -115,9 +167,24 @@ impl Block32 {
         self.len
     }
 
+    /// Bound (metres) of every gathered point's offset from the origin along each axis.
+    pub fn half_extent(&self) -> f64 {
+        self.half_extent
+    }
+
+    /// `q` relative to the block's origin, in f32 (as the gathered points).
+    pub fn relative(&self, q: Point3) -> [f32; 3] {
+        let o = self.origin;
+        [
+            (q[0] - o[0]) as f32,
+            (q[1] - o[1]) as f32,
+            (q[2] - o[2]) as f32,
+        ]
+    }
+
     /// Computes the f32 distances to `q` (relative) and counts those at most `t`.
     #[inline]
-    fn pass(&mut self, q: [f32; 3], t: f32) -> usize {
+    pub fn pass(&mut self, q: [f32; 3], t: f32) -> usize {
         let mut cnt = [0u32; LANES];
         let pts = self
             .x
@@ -139,7 +206,7 @@ impl Block32 {
 
     /// Number of the last pass's distances at most `t`.
     #[inline]
-    fn count(&self, t: f32) -> usize {
+    pub fn count(&self, t: f32) -> usize {
         let mut cnt = [0u32; LANES];
         for ds in self.d.chunks_exact(LANES) {
             for l in 0..LANES {
@@ -148,6 +215,109 @@ impl Block32 {
         }
         cnt.iter().map(|&c| c as usize).sum()
     }
+
+    /// Like [`Self::pass`] (explicit SSE lanes), counting the distances at most `t0`
+    /// and at most `t1`.
+    #[inline]
+    pub fn pass2(&mut self, q: [f32; 3], t0: f32, t1: f32) -> (usize, usize) {
+        let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
+        let (t0, t1) = (Vec4::splat(t0), Vec4::splat(t1));
+        let (mut c0, mut c1) = (Vec4::ZERO, Vec4::ZERO);
+        let pts = self
+            .x
+            .chunks_exact(WIDE)
+            .zip(self.y.chunks_exact(WIDE))
+            .zip(self.z.chunks_exact(WIDE));
+        for (((xs, ys), zs), ds) in pts.zip(self.d.chunks_exact_mut(WIDE)) {
+            let d: [Vec4; 4] = std::array::from_fn(|j| {
+                let r = j * SSE..(j + 1) * SSE;
+                let dx = Vec4::from_slice(&xs[r.clone()]) - qx;
+                let dy = Vec4::from_slice(&ys[r.clone()]) - qy;
+                let dz = Vec4::from_slice(&zs[r]) - qz;
+                // The scalar evaluation order, so the error analysis of the f32 path holds.
+                dx * dx + dy * dy + dz * dz
+            });
+            for (j, v) in d.iter().enumerate() {
+                v.write_to_slice(&mut ds[j * SSE..(j + 1) * SSE]);
+            }
+            c0 += ones(d, t0);
+            c1 += ones(d, t1);
+        }
+        (lanes_count(c0), lanes_count(c1))
+    }
+
+    /// Number of the last pass's distances at most `t`.
+    #[inline]
+    pub fn count4(&self, t: f32) -> usize {
+        let t = Vec4::splat(t);
+        let mut c = Vec4::ZERO;
+        for ds in self.d.chunks_exact(WIDE) {
+            c += ones(load4(ds), t);
+        }
+        lanes_count(c)
+    }
+
+    /// Number of the last pass's distances equal to `v`.
+    #[inline]
+    pub fn count_equal(&self, v: f32) -> usize {
+        let v = Vec4::splat(v);
+        let mut c = Vec4::ZERO;
+        for ds in self.d.chunks_exact(WIDE) {
+            let d = load4(ds);
+            let one = |x: Vec4| Vec4::select(x.cmpeq(v), Vec4::ONE, Vec4::ZERO);
+            c += (one(d[0]) + one(d[1])) + (one(d[2]) + one(d[3]));
+        }
+        lanes_count(c)
+    }
+
+    /// Largest of the last pass's distances at most `t` (0 if none).
+    #[inline]
+    pub fn max_at_most(&self, t: f32) -> f32 {
+        let t = Vec4::splat(t);
+        let mut top = [Vec4::ZERO; 4];
+        for ds in self.d.chunks_exact(WIDE) {
+            for (tp, d) in top.iter_mut().zip(load4(ds)) {
+                *tp = tp.max(Vec4::select(d.cmple(t), d, Vec4::ZERO));
+            }
+        }
+        top[0].max(top[1]).max(top[2].max(top[3])).max_element()
+    }
+
+    /// Sum of the f32 square roots of the last pass's distances at most `t`, and the
+    /// largest of those distances (0 if none). Each lane adds four roots in f32 (two
+    /// roundings deep: relative error at most `2u` of the sum), then accumulates in f64.
+    #[inline]
+    pub fn root_sum_max(&self, t: f32) -> (f64, f32) {
+        let t = Vec4::splat(t);
+        let mut acc = DVec4::ZERO;
+        let mut top = Vec4::ZERO;
+        for ds in self.d.chunks_exact(WIDE) {
+            let r = load4(ds).map(|d| Vec4::select(d.cmple(t), d, Vec4::ZERO));
+            top = top.max(r[0].max(r[1]).max(r[2].max(r[3])));
+            let s = (r[0].sqrt() + r[1].sqrt()) + (r[2].sqrt() + r[3].sqrt());
+            acc += s.as_dvec4();
+        }
+        (acc.element_sum(), top.max_element())
+    }
+}
+
+/// Four SSE registers from a chunk of `WIDE` values.
+#[inline(always)]
+fn load4(ds: &[f32]) -> [Vec4; 4] {
+    std::array::from_fn(|j| Vec4::from_slice(&ds[j * SSE..(j + 1) * SSE]))
+}
+
+/// Per lane, how many of the four registers are at most `t` (as f32).
+#[inline(always)]
+fn ones(d: [Vec4; 4], t: Vec4) -> Vec4 {
+    let one = |x: Vec4| Vec4::select(x.cmple(t), Vec4::ONE, Vec4::ZERO);
+    (one(d[0]) + one(d[1])) + (one(d[2]) + one(d[3]))
+}
+
+/// Total of f32 lane counts (exact: far below 2²⁴).
+#[inline(always)]
+fn lanes_count(c: Vec4) -> usize {
+    c.element_sum() as usize
 }
 
 impl Knn {

@@ -17,11 +17,13 @@
 mod block32;
 mod fallback;
 mod select;
+mod sums;
 
 use super::Point3;
 use super::grid::{Grid, dist2};
 use block32::Block32;
 use fallback::CellBoxes;
+pub(crate) use sums::MeanDistance;
 
 /// Relative safety margin on distances derived from cell boundaries, far above the rounding
 /// error of cell assignment, so that a bound never excludes a point it should not.
@@ -128,7 +130,6 @@ impl Knn {
         if k == 0 {
             return;
         }
-        let margin = BOUND_MARGIN * grid.h;
         self.boxes.invalidate();
         self.kth_at.clear();
         self.kth_at.resize(grid.len(), f64::INFINITY);
@@ -142,43 +143,10 @@ impl Knn {
             let (lo, hi) = block_bounds(grid, c, 1);
             for s in cell.start as usize..cell.end as usize {
                 let q = grid.point(s);
-                let mut kth2 = f64::INFINITY;
-                let (guess2, bound2) = match prev {
-                    Some((p, kth)) => {
-                        let b = (kth + dist2(p, q).sqrt()) * (1.0 + BOUND_MARGIN);
-                        (kth * kth, b * b)
-                    }
-                    None => (f64::INFINITY, f64::INFINITY),
+                let Some(kth2) = self.block_query(grid, q, c, (lo, hi), k, prev) else {
+                    self.deferred.push(s as u32);
+                    continue;
                 };
-                if self.block_len >= k {
-                    // A tight guess first; if it keeps fewer than k values, the proven bound.
-                    let mut th = (guess2 * (SLACK * SLACK)).min(bound2);
-                    self.pass_rows(grid, q, th);
-                    if self.n_near < k && th < bound2 {
-                        th = bound2;
-                        self.pass_rows(grid, q, th);
-                    }
-                    if self.n_near >= k {
-                        // Counts grow about linearly with d² on a surface: this query's own
-                        // estimate of its k-th is a better pivot than the previous k-th.
-                        let pivot = if th.is_finite() {
-                            th * k as f64 / self.n_near as f64
-                        } else {
-                            guess2
-                        };
-                        kth2 = self.select(k, pivot);
-                    }
-                }
-                if kth2 > guarantee2(q, lo, hi, margin) {
-                    let found = self.fallback(grid, q, c, k, kth2);
-                    match found {
-                        Some(v) => kth2 = v,
-                        None => {
-                            self.deferred.push(s as u32);
-                            continue;
-                        }
-                    }
-                }
                 prev = Some((q, kth2.sqrt()));
                 self.kth_at[s] = kth2.sqrt();
                 let (d2, pos) = self.answer(k);
@@ -192,6 +160,54 @@ impl Knn {
             let (d2, pos) = self.answer(k);
             visit(grid.orig[s], d2, pos);
         }
+    }
+
+    /// Exact k nearest of grid point `q` of cell `c` (whose 3×3×3 block's rows are in
+    /// `spans` and whose metric bounds are `block`), left in `near`; returns the k-th
+    /// squared distance, or `None` for an isolated point (to be deferred). `prev` is an
+    /// earlier query with an upper bound of its k-th distance.
+    #[inline]
+    fn block_query(
+        &mut self,
+        grid: &Grid,
+        q: Point3,
+        c: [i64; 3],
+        block: ([f64; 3], [f64; 3]),
+        k: usize,
+        prev: Option<(Point3, f64)>,
+    ) -> Option<f64> {
+        let margin = BOUND_MARGIN * grid.h;
+        let mut kth2 = f64::INFINITY;
+        let (guess2, bound2) = match prev {
+            Some((p, kth)) => {
+                let b = (kth + dist2(p, q).sqrt()) * (1.0 + BOUND_MARGIN);
+                (kth * kth, b * b)
+            }
+            None => (f64::INFINITY, f64::INFINITY),
+        };
+        if self.block_len >= k {
+            // A tight guess first; if it keeps fewer than k values, the proven bound.
+            let mut th = (guess2 * (SLACK * SLACK)).min(bound2);
+            self.pass_rows(grid, q, th);
+            if self.n_near < k && th < bound2 {
+                th = bound2;
+                self.pass_rows(grid, q, th);
+            }
+            if self.n_near >= k {
+                // Counts grow about linearly with d² on a surface: this query's own
+                // estimate of its k-th is a better pivot than the previous k-th.
+                let pivot = if th.is_finite() {
+                    th * k as f64 / self.n_near as f64
+                } else {
+                    guess2
+                };
+                kth2 = self.select(k, pivot);
+            }
+        }
+        if kth2 > guarantee2(q, block.0, block.1, margin) {
+            kth2 = self.fallback(grid, q, c, k, kth2)?;
+        }
+        Some(kth2)
     }
 
     /// The last query's answer: its k nearest squared distances, and their grid positions

@@ -1,0 +1,291 @@
+//! Mean distance of every point to its k nearest, for the statistical filter alone: in
+//! f32 on the cell's gathered block, with a proven error bound per point.
+//!
+//! The statistical filter only needs each point's mean k-nearest distance, not which
+//! points are the neighbours. So the query never compacts its candidates: the f32 squared
+//! distances to the block (see [`super::block32`]) are computed once, vectorised counts
+//! move a threshold until exactly k values (or a few more) are at most it, and one masked
+//! pass sums their f32 square roots (in f64). Surplus values at the threshold are taken
+//! off by value. Queries whose block cannot prove the answer, isolated points and means
+//! too close to 0 to be told from 0 go through the exact search instead (error 0).
+//!
+//! Error bound. With `u = 2⁻²⁴`, offsets from the block origin bounded by `l` per axis
+//! (the f64 offset, then f32 rounding: within `u·l(1 + 2⁻²⁸)` of the exact offset), a
+//! difference of two coordinates is within `2ul′ + u·|δ|` of the exact difference
+//! (`l′ = l(1 + 2⁻²⁸)`), so the f32 vector is within `2√3·ul′ + u·s` of the exact one in
+//! length (`s` the exact distance). Its squared length carries `γ₃ ≤ 3.01u` relative
+//! error, the root halves it and adds `u`: the f32 root is within `3.52u·s + 3.47u·l′` of
+//! the exact distance, to first order. `5u(s + l)` bounds it with a wide margin. Picking
+//! the k smallest of values each within `e` of the exact ones changes their sum by at most
+//! `k·e`, with `e` taken at the largest distance involved (the k-th f32 distance plus `e`
+//! bounds the exact k-th one). The f64 sum of the roots adds a relative `1e-15` at most.
+
+use super::{BOUND_MARGIN, Knn, block_bounds, guarantee2};
+use crate::perception::Point3;
+use crate::perception::grid::Grid;
+
+/// `2⁻²⁴`, the unit roundoff of f32.
+const U32: f64 = 1.0 / 16_777_216.0;
+/// Count refinements of the threshold per query.
+const REFINE: usize = 12;
+/// A threshold reached by at most this many more than k values is accepted.
+const SLOP: usize = 2;
+/// The first pass counts at these multiples of the previous k-th squared distance.
+const LOW: f32 = 0.9;
+const HIGH: f32 = 1.25;
+
+/// One point's mean k-nearest distance (metres) and a bound of its error (0: exact).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct MeanDistance {
+    pub mean: f64,
+    pub err: f64,
+}
+
+impl Knn {
+    /// Fills `out[orig]` with the mean distance of every point of `grid` to its `k`
+    /// nearest (itself included; all points when `k >= n`) and its error bound.
+    pub fn mean_distances(&mut self, grid: &Grid, k: usize, out: &mut [MeanDistance]) {
+        let k = k.min(grid.len());
+        if k == 0 {
+            return;
+        }
+        self.with_pos = false;
+        self.boxes.invalidate();
+        self.kth_at.clear();
+        self.kth_at.resize(grid.len(), f64::INFINITY);
+        self.deferred.clear();
+        let margin = BOUND_MARGIN * grid.h;
+        let mut prev: Option<(Point3, f64)> = None;
+        for cell in &grid.cells {
+            let c = cell.c;
+            self.row_spans(grid, c);
+            let block = block_bounds(grid, c, 1);
+            let f32_ok = self.block_len >= k && self.gather32(grid, c);
+            for s in cell.start as usize..cell.end as usize {
+                let q = grid.point(s);
+                let o = grid.orig[s] as usize;
+                if f32_ok {
+                    let guess2 = prev.map_or(f64::INFINITY, |(_, kth)| kth * kth);
+                    let (sum, kth, gross) = self.root_sum32(grid, q, k, guess2);
+                    let l = self.b32.half_extent();
+                    let e = 5.0 * U32 * (kth + l) * (1.0 + 1e-6);
+                    let kth_up = (kth + e) * (1.0 + BOUND_MARGIN);
+                    let mean = sum / k as f64;
+                    let err = e + (2.0 * U32 + 1e-14) * (gross / k as f64) * (1.0 + 1e-6);
+                    if kth_up * kth_up <= guarantee2(q, block.0, block.1, margin) && mean > err {
+                        out[o] = MeanDistance { mean, err };
+                        self.kth_at[s] = kth_up;
+                        prev = Some((q, kth_up));
+                        continue;
+                    }
+                }
+                let Some(kth2) = self.block_query(grid, q, c, block, k, prev) else {
+                    self.deferred.push(s as u32);
+                    continue;
+                };
+                out[o] = self.exact_mean(k);
+                self.kth_at[s] = kth2.sqrt();
+                prev = Some((q, kth2.sqrt()));
+            }
+        }
+        for i in 0..self.deferred.len() {
+            let s = self.deferred[i] as usize;
+            let kth2 = self.isolated(grid, s, k);
+            self.kth_at[s] = kth2.sqrt();
+            out[grid.orig[s] as usize] = self.exact_mean(k);
+        }
+    }
+
+    /// Gathers the current 3×3×3 block (`spans`) in f32 relative to the centre of cell
+    /// `c`; false if f32 cannot represent it.
+    #[inline]
+    fn gather32(&mut self, grid: &Grid, c: [i64; 3]) -> bool {
+        self.b32.gather_coords(grid, c, &self.spans[..self.n_spans]);
+        self.b32.len() >= 1
+    }
+
+    /// Mean of the square roots of the last exact answer (as the exact filter).
+    fn exact_mean(&self, k: usize) -> MeanDistance {
+        let mut sum = 0.0;
+        for &d in &self.near_d[..k] {
+            sum += d.sqrt();
+        }
+        MeanDistance {
+            mean: sum / k as f64,
+            err: 0.0,
+        }
+    }
+
+    /// Sum of the f32 roots of the `k` smallest f32 squared distances from `q` to the
+    /// gathered block (at least `k` points), an upper bound of the k-th f32 distance
+    /// (metres), and the sum before the surplus was taken off (its f32 additions bound the
+    /// rounding error). `guess2` estimates the k-th squared distance (or is infinite).
+    #[inline]
+    fn root_sum32(&mut self, grid: &Grid, q: Point3, k: usize, guess2: f64) -> (f64, f64, f64) {
+        let b = &mut self.b32;
+        let q32 = b.relative(q);
+        // A previous k-th of 0 (duplicates) says nothing about this one.
+        let g = if guess2.is_finite() && guess2 > 0.0 {
+            guess2
+        } else {
+            grid.h * grid.h
+        };
+        let g = g.min(f64::from(f32::MAX)) as f32;
+        let (t0, t1) = (g * LOW, g * HIGH);
+        let (c0, c1) = b.pass2(q32, t0, t1);
+        // Bracket: lo is reached by fewer than k values, hi by at least k. The padding
+        // lies at an infinite distance, so f32::MAX is reached by every real point.
+        let (mut lo, mut lo_c) = (0.0f32, 0usize);
+        let (mut hi, mut hi_c) = (f32::MAX, b.len());
+        for (t, c) in [(t0, c0), (t1, c1)] {
+            if c >= k {
+                if c < hi_c {
+                    (hi, hi_c) = (t, c);
+                }
+            } else if c >= lo_c {
+                (lo, lo_c) = (t, c);
+            }
+        }
+        let want = k as f32 + 0.5;
+        for _ in 0..REFINE {
+            if hi_c <= k + SLOP {
+                break;
+            }
+            // Counts grow about linearly with d² on a surface; bisect when that guess
+            // leaves the bracket, and stop when the bracket cannot be split (ties).
+            let mut next = if hi < f32::MAX {
+                lo + (hi - lo) * (want - lo_c as f32) / (hi_c - lo_c) as f32
+            } else {
+                lo.max(g) * (want / lo_c.max(1) as f32).max(4.0)
+            };
+            if !(next > lo && next < hi) {
+                next = if hi < f32::MAX {
+                    lo + 0.5 * (hi - lo)
+                } else {
+                    lo * 2.0
+                };
+                if !(next > lo && next < hi) {
+                    break;
+                }
+            }
+            let c = b.count4(next);
+            if c >= k {
+                (hi, hi_c) = (next, c);
+            } else {
+                (lo, lo_c) = (next, c);
+            }
+        }
+        let (mut sum, mut kth) = b.root_sum_max(hi);
+        let gross = sum;
+        // Take the surplus off by value, largest first (ties: as many copies as needed).
+        // `kth` stays an upper bound of the k-th f32 distance (the last value taken off).
+        let (mut n, mut cur) = (hi_c, hi);
+        while n > k {
+            let top = b.max_at_most(cur);
+            let copies = b.count_equal(top);
+            let drop = copies.min(n - k);
+            sum -= drop as f64 * f64::from(top.sqrt());
+            n -= drop;
+            kth = top;
+            cur = top.next_down();
+        }
+        (sum, f64::from(kth.sqrt()), gross)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::perception::grid::dist2;
+    use crate::perception::knn::knn_cell_size;
+
+    /// Exact mean distance to the k nearest, by brute force.
+    fn brute_mean(points: &[Point3], i: usize, k: usize) -> f64 {
+        let mut d: Vec<f64> = points.iter().map(|p| dist2(points[i], *p)).collect();
+        d.sort_by(f64::total_cmp);
+        let k = k.min(d.len());
+        d[..k].iter().map(|v| v.sqrt()).sum::<f64>() / k as f64
+    }
+
+    fn check(points: &[Point3], k: usize, h: f64) -> usize {
+        let mut g = Grid::default();
+        g.build(points, h).unwrap();
+        let mut knn = Knn::default();
+        let mut out = vec![MeanDistance::default(); points.len()];
+        knn.mean_distances(&g, k, &mut out);
+        let mut inexact = 0;
+        for (i, m) in out.iter().enumerate() {
+            let exact = brute_mean(points, i, k);
+            let tol = m.err + 1e-15 * exact;
+            assert!(
+                (m.mean - exact).abs() <= tol,
+                "point {i} k {k} h {h}: {} vs {exact} (bound {})",
+                m.mean,
+                m.err
+            );
+            // The bound is honest but not absurd: a few ulps of f32 at the block size.
+            assert!(
+                m.err <= 1e-5 * (h + exact),
+                "point {i} k {k} h {h}: bound {} mean {}",
+                m.err,
+                m.mean
+            );
+            inexact += usize::from(m.err > 0.0);
+        }
+        inexact
+    }
+
+    #[test]
+    fn f32_means_are_within_their_bounds_of_the_exact_means() {
+        let mut r = crate::rng::Rng::seed_from_u64(5);
+        // A noisy sheet far from the origin (large coordinates, small offsets), outliers,
+        // exact duplicates and a dense clump.
+        let mut pts: Vec<Point3> = (0..2500)
+            .map(|_| {
+                [
+                    3.0 + r.next_f64() * 0.1,
+                    -2.0 + r.next_f64() * 0.1,
+                    1.5 + 0.002 * r.normal(),
+                ]
+            })
+            .collect();
+        for _ in 0..25 {
+            pts.push([3.0 + r.next_f64(), -2.0 + r.next_f64(), 1.0 + r.next_f64()]);
+        }
+        for _ in 0..40 {
+            pts.push(pts[7]);
+        }
+        for _ in 0..60 {
+            pts.push([3.05 + 1e-5 * r.normal(), -1.95, 1.5 + 1e-5 * r.normal()]);
+        }
+        let mut probe = Grid::default();
+        for k in [1, 4, 20, 30] {
+            let tuned = knn_cell_size(&pts, k, &mut probe);
+            for h in [tuned, 0.003, 0.02] {
+                let inexact = check(&pts, k, h);
+                if h == tuned && k > 1 {
+                    assert!(inexact > pts.len() / 2, "k {k} h {h}: the f32 path ran");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn lattice_ties_and_tiny_clouds() {
+        let mut pts = Vec::new();
+        for i in 0..10 {
+            for j in 0..10 {
+                for l in 0..2 {
+                    pts.push([i as f64 * 0.01, j as f64 * 0.01, l as f64 * 0.01]);
+                }
+            }
+        }
+        for k in [2, 5, 9, 20] {
+            for h in [0.01, 0.013, 0.031] {
+                check(&pts, k, h);
+            }
+        }
+        check(&[[0.0; 3]], 3, 0.1);
+        check(&[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 3.0, 0.0]], 10, 0.1);
+    }
+}
