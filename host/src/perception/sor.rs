@@ -180,20 +180,25 @@ fn keep_by_threshold(avg: &[f64], std_ratio: f64) -> Vec<usize> {
 }
 
 /// Open3D's decision from means known within their error bounds, or `None` if some point
-/// is not decided by them. Every inexact mean is known to be > 0, so the set of points in
-/// the sums is the exact one; each term moves by at most `E` (the largest bound), so the
-/// mean moves by at most `E`, the deviations by `2E` each and the standard deviation by at
-/// most `2E·sqrt(n / (n − 1))`. A relative `1e-10` covers the rounding of both sides' sums.
+/// is not decided by them. Every inexact mean is known to be > 0, so the set `V` of points
+/// in the sums is the exact one. With `eᵢ` the bounds, the mean moves by at most
+/// `dm = Σeᵢ / n`, the deviations `aᵢ − mean` (i in `V`) by `eᵢ + dm` each, so their
+/// Euclidean norm by at most `‖e‖ + √n·dm` and the standard deviation by that over
+/// `√(n − 1)`. A relative `1e-10` covers the rounding of both sides' sums.
 fn keep_by_bounded_threshold(means: &[MeanDistance], std_ratio: f64) -> Option<Vec<usize>> {
     let n = means.len();
     let t = threshold(means.iter().map(|m| m.mean), n, std_ratio);
-    let e = means.iter().fold(0.0f64, |m, v| m.max(v.err));
-    let spread = if n > 1 {
-        (n as f64 / (n as f64 - 1.0)).sqrt()
+    let (sum_e, sum_e2) = means.iter().fold((0.0f64, 0.0f64), |(s, s2), m| {
+        (s + m.err, s2 + m.err * m.err)
+    });
+    let nf = n as f64;
+    let dm = sum_e / nf;
+    let ds = if n > 1 {
+        (sum_e2.sqrt() + nf.sqrt() * dm) / (nf - 1.0).sqrt()
     } else {
-        1.0
+        0.0
     };
-    let dt = e * (1.0 + 2.0 * std_ratio * spread) * (1.0 + 1e-6) + 1e-10 * t.abs();
+    let dt = (dm + std_ratio * ds) * (1.0 + 1e-6) + 1e-10 * t.abs();
     let mut kept = Vec::with_capacity(n);
     for (i, m) in means.iter().enumerate() {
         if m.err == 0.0 && m.mean <= 0.0 {
@@ -293,15 +298,15 @@ mod tests {
         let all_exact = keep_by_bounded_threshold(&means, 1.0).unwrap();
         let plain: Vec<f64> = means.iter().map(|m| m.mean).collect();
         assert_eq!(all_exact, keep_by_threshold(&plain, 1.0));
-        // An error bound wide enough to reach the threshold leaves points undecided.
-        let near = means
-            .iter()
-            .map(|m| (m.mean - t).abs())
-            .fold(f64::INFINITY, f64::min);
-        means[0].err = 0.5 * near;
+        // A mean whose error bound reaches the threshold is undecided.
+        let (j, gap) = means.iter().map(|m| (m.mean - t).abs()).enumerate().fold(
+            (0, f64::INFINITY),
+            |b, (i, g)| if g < b.1 { (i, g) } else { b },
+        );
+        means[j].err = 1.01 * gap;
         assert_eq!(keep_by_bounded_threshold(&means, 1.0), None);
         // A tight bound decides every point, as the exact rule does.
-        means[0].err = 1e-12;
+        means[j].err = 0.5 * gap;
         assert_eq!(keep_by_bounded_threshold(&means, 1.0).unwrap(), all_exact);
     }
 

@@ -114,7 +114,14 @@ impl Block32 {
     /// of cell `c`, as [`Self::begin`], [`Self::push_span`] and [`Self::finish`] do but
     /// without positions (for the k-nearest sums, which never ask which point is which).
     #[inline]
-    pub fn gather_coords(&mut self, grid: &Grid, c: [i64; 3], spans: &[(usize, usize)]) {
+    /// Every span lies in cells at most `reach` cells from `c` along each axis.
+    pub fn gather_coords(
+        &mut self,
+        grid: &Grid,
+        c: [i64; 3],
+        spans: &[(usize, usize)],
+        reach: i64,
+    ) {
         for a in 0..3 {
             self.origin[a] = grid.cell_lo(c[a], a) + 0.5 * grid.h;
         }
@@ -143,7 +150,7 @@ impl Block32 {
         self.pos.clear();
         self.d.resize(padded, 0.0);
         self.len = total;
-        self.set_bound(grid, 1);
+        self.set_bound(grid, reach);
     }
 
     /// Sets the error bounds for points at most `reach` cells from the origin's cell.

@@ -181,17 +181,7 @@ impl Knn {
     pub(super) fn isolated(&mut self, grid: &Grid, s: usize, k: usize) -> f64 {
         let q = grid.point(s);
         let c = grid.cell_of(q);
-        self.bound_boxes(grid, q);
-        if !self.boxes.kth_ready {
-            self.boxes.known_kth(grid, &self.kth_at);
-        }
-        // kth(p) + |q − p| for the point of smallest known k-th distance of each cell.
-        let bound = f64::from(self.boxes.lipschitz_bound()) * (1.0 + 1e-5) * grid.h;
-        let bound2 = if bound.is_finite() {
-            bound * bound
-        } else {
-            self.corner_bound(grid, k)
-        };
+        let bound2 = self.isolated_bound(grid, q, k);
         self.within_bound(grid, q, c, k, bound2)
     }
 
@@ -234,31 +224,72 @@ impl Knn {
 
     /// Exact k nearest of `q` given a proven bound of its k-th squared distance, over
     /// every cell whose box (bounded by the last [`Self::bound_boxes`]) is within it.
-    fn within_bound(&mut self, grid: &Grid, q: Point3, c: [i64; 3], k: usize, bound2: f64) -> f64 {
-        let b = &self.boxes;
-        // The margin covers the f32 rounding of the box bounds.
-        let t = if bound2.is_finite() {
-            ((bound2 / (grid.h * grid.h)) * (1.0 + 1e-5)).min(f64::from(f32::MAX)) as f32
-                + BOX_SLACK
-        } else {
-            f32::MAX
-        };
+    pub(super) fn within_bound(
+        &mut self,
+        grid: &Grid,
+        q: Point3,
+        c: [i64; 3],
+        k: usize,
+        bound2: f64,
+    ) -> f64 {
+        let t = Self::box_threshold(grid, bound2);
+        let reach = self.cells_within(grid, c, t);
         self.b32.begin(grid, c);
-        let mut reach = 0i64;
-        for (cell, &lb) in grid.cells.iter().zip(&b.lb) {
-            if lb <= t {
-                self.b32
-                    .push_span(grid, cell.start as usize, cell.end as usize);
-                for a in 0..3 {
-                    reach = reach.max((cell.c[a] - c[a]).abs());
-                }
-            }
+        for i in 0..self.far_spans.len() {
+            let (s0, e0) = self.far_spans[i];
+            self.b32.push_span(grid, s0, e0);
         }
         self.b32.finish(grid, reach);
         if self.b32.len() < k {
             return self.brute_force(grid, q, k);
         }
         self.query32(grid, q, k, bound2.min(f64::from(t) * grid.h * grid.h))
+    }
+
+    /// Collects in `far_spans` the cells whose box (bounded by the last
+    /// [`Self::bound_boxes`]) is within `t` (cell units²); returns how many cells from
+    /// `c` they reach along any axis.
+    pub(super) fn cells_within(&mut self, grid: &Grid, c: [i64; 3], t: f32) -> i64 {
+        self.far_spans.clear();
+        let mut reach = 0i64;
+        for (cell, &lb) in grid.cells.iter().zip(&self.boxes.lb) {
+            if lb <= t {
+                self.far_spans
+                    .push((cell.start as usize, cell.end as usize));
+                for a in 0..3 {
+                    reach = reach.max((cell.c[a] - c[a]).abs());
+                }
+            }
+        }
+        reach
+    }
+
+    /// A proven bound (metres², possibly infinite) of the k-th squared distance of an
+    /// isolated grid point `q`, once the other points' k-th distances are known; the
+    /// cell boxes are left bounded for `q`.
+    pub(super) fn isolated_bound(&mut self, grid: &Grid, q: Point3, k: usize) -> f64 {
+        self.bound_boxes(grid, q);
+        if !self.boxes.kth_ready {
+            self.boxes.known_kth(grid, &self.kth_at);
+        }
+        // kth(p) + |q − p| for the point of smallest known k-th distance of each cell.
+        let bound = f64::from(self.boxes.lipschitz_bound()) * (1.0 + 1e-5) * grid.h;
+        if bound.is_finite() {
+            bound * bound
+        } else {
+            self.corner_bound(grid, k)
+        }
+    }
+
+    /// `bound2` (metres²) as a threshold on the f32 box bounds (cell units²), with the
+    /// margin that covers their rounding.
+    pub(super) fn box_threshold(grid: &Grid, bound2: f64) -> f32 {
+        if bound2.is_finite() {
+            ((bound2 / (grid.h * grid.h)) * (1.0 + 1e-5)).min(f64::from(f32::MAX)) as f32
+                + BOX_SLACK
+        } else {
+            f32::MAX
+        }
     }
 
     /// Every point in f64, for blocks f32 cannot represent (coordinates beyond 1e15).

@@ -63,6 +63,8 @@ pub(crate) struct Knn {
     kth_at: Vec<f64>,
     /// Isolated points (sorted positions), searched after the others.
     deferred: Vec<u32>,
+    /// Row slices of the cells within an isolated query's bound.
+    far_spans: Vec<(usize, usize)>,
     /// Whether the current search reports neighbour positions.
     with_pos: bool,
 }

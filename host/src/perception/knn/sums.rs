@@ -27,9 +27,11 @@ use crate::perception::grid::Grid;
 /// `2⁻²⁴`, the unit roundoff of f32.
 const U32: f64 = 1.0 / 16_777_216.0;
 /// Count refinements of the threshold per query.
-const REFINE: usize = 12;
+const REFINE: usize = 16;
 /// A threshold reached by at most this many more than k values is accepted.
 const SLOP: usize = 2;
+/// Beyond this many surplus values after the refinements, the query is searched exactly.
+const SURPLUS: usize = 8;
 /// The first pass counts at these multiples of the previous k-th squared distance.
 const LOW: f32 = 0.9;
 const HIGH: f32 = 1.25;
@@ -66,14 +68,13 @@ impl Knn {
                 let o = grid.orig[s] as usize;
                 if f32_ok {
                     let guess2 = prev.map_or(f64::INFINITY, |(_, kth)| kth * kth);
-                    let (sum, kth, gross) = self.root_sum32(grid, q, k, guess2);
-                    let l = self.b32.half_extent();
-                    let e = 5.0 * U32 * (kth + l) * (1.0 + 1e-6);
-                    let kth_up = (kth + e) * (1.0 + BOUND_MARGIN);
-                    let mean = sum / k as f64;
-                    let err = e + (2.0 * U32 + 1e-14) * (gross / k as f64) * (1.0 + 1e-6);
-                    if kth_up * kth_up <= guarantee2(q, block.0, block.1, margin) && mean > err {
-                        out[o] = MeanDistance { mean, err };
+                    if let Some((sum, kth, gross)) = self.root_sum32(grid, q, k, guess2)
+                        && let m = self.bounded_mean(k, sum, kth, gross)
+                        && let kth_up = (kth + m.err) * (1.0 + BOUND_MARGIN)
+                        && kth_up * kth_up <= guarantee2(q, block.0, block.1, margin)
+                        && m.mean > m.err
+                    {
+                        out[o] = m;
                         self.kth_at[s] = kth_up;
                         prev = Some((q, kth_up));
                         continue;
@@ -90,9 +91,41 @@ impl Knn {
         }
         for i in 0..self.deferred.len() {
             let s = self.deferred[i] as usize;
-            let kth2 = self.isolated(grid, s, k);
-            self.kth_at[s] = kth2.sqrt();
-            out[grid.orig[s] as usize] = self.exact_mean(k);
+            out[grid.orig[s] as usize] = self.isolated_mean(grid, s, k);
+        }
+    }
+
+    /// The mean of an isolated grid point `s` (fewer than k points in its block), after
+    /// all the others: every cell within a proven bound of its k-th distance is gathered
+    /// (so the block holds its k nearest) and summed in f32 as the other queries are.
+    fn isolated_mean(&mut self, grid: &Grid, s: usize, k: usize) -> MeanDistance {
+        let q = grid.point(s);
+        let c = grid.cell_of(q);
+        let bound2 = self.isolated_bound(grid, q, k);
+        if bound2.is_finite() {
+            let t = Self::box_threshold(grid, bound2);
+            let reach = self.cells_within(grid, c, t);
+            self.b32.gather_coords(grid, c, &self.far_spans, reach);
+            if self.b32.len() >= k
+                && let Some((sum, kth, gross)) = self.root_sum32(grid, q, k, bound2)
+                && let m = self.bounded_mean(k, sum, kth, gross)
+                && m.mean > m.err
+            {
+                return m;
+            }
+        }
+        let kth2 = self.within_bound(grid, q, c, k, bound2);
+        self.kth_at[s] = kth2.sqrt();
+        self.exact_mean(k)
+    }
+
+    /// The mean of an f32 sum over the current block, with its error bound (module docs).
+    fn bounded_mean(&self, k: usize, sum: f64, kth: f64, gross: f64) -> MeanDistance {
+        let l = self.b32.half_extent();
+        let e = 5.0 * U32 * (kth + l) * (1.0 + 1e-6);
+        MeanDistance {
+            mean: sum / k as f64,
+            err: e + (2.0 * U32 + 1e-14) * (gross / k as f64) * (1.0 + 1e-6),
         }
     }
 
@@ -100,7 +133,8 @@ impl Knn {
     /// `c`; false if f32 cannot represent it.
     #[inline]
     fn gather32(&mut self, grid: &Grid, c: [i64; 3]) -> bool {
-        self.b32.gather_coords(grid, c, &self.spans[..self.n_spans]);
+        self.b32
+            .gather_coords(grid, c, &self.spans[..self.n_spans], 1);
         self.b32.len() >= 1
     }
 
@@ -121,7 +155,13 @@ impl Knn {
     /// (metres), and the sum before the surplus was taken off (its f32 additions bound the
     /// rounding error). `guess2` estimates the k-th squared distance (or is infinite).
     #[inline]
-    fn root_sum32(&mut self, grid: &Grid, q: Point3, k: usize, guess2: f64) -> (f64, f64, f64) {
+    fn root_sum32(
+        &mut self,
+        grid: &Grid,
+        q: Point3,
+        k: usize,
+        guess2: f64,
+    ) -> Option<(f64, f64, f64)> {
         let b = &mut self.b32;
         let q32 = b.relative(q);
         // A previous k-th of 0 (duplicates) says nothing about this one.
@@ -147,13 +187,17 @@ impl Knn {
             }
         }
         let want = k as f32 + 0.5;
-        for _ in 0..REFINE {
+        for step in 0..REFINE {
             if hi_c <= k + SLOP {
                 break;
             }
-            // Counts grow about linearly with d² on a surface; bisect when that guess
-            // leaves the bracket, and stop when the bracket cannot be split (ties).
-            let mut next = if hi < f32::MAX {
+            // Counts grow about linearly with d² on a surface; where they do not (an
+            // isolated point: nothing, then a whole surface), interpolation can creep, so
+            // every other step bisects. Stop when the bracket cannot be split (ties).
+            let bisect = step % 2 == 1 && hi < f32::MAX;
+            let mut next = if bisect {
+                lo + 0.5 * (hi - lo)
+            } else if hi < f32::MAX {
                 lo + (hi - lo) * (want - lo_c as f32) / (hi_c - lo_c) as f32
             } else {
                 lo.max(g) * (want / lo_c.max(1) as f32).max(4.0)
@@ -175,6 +219,10 @@ impl Knn {
                 (lo, lo_c) = (next, c);
             }
         }
+        if hi_c > k + SURPLUS {
+            // Clumps of nearly equal distances that counts cannot split: exact search.
+            return None;
+        }
         let (mut sum, mut kth) = b.root_sum_max(hi);
         let gross = sum;
         // Take the surplus off by value, largest first (ties: as many copies as needed).
@@ -189,7 +237,7 @@ impl Knn {
             kth = top;
             cur = top.next_down();
         }
-        (sum, f64::from(kth.sqrt()), gross)
+        Some((sum, f64::from(kth.sqrt()), gross))
     }
 }
 
