@@ -133,19 +133,18 @@ impl Block32 {
             // Padding: f32::MAX coordinates give an infinite distance.
             v[total..].fill(f32::MAX);
         }
-        let (xs, ys, zs) = (
-            &mut self.x[..total],
-            &mut self.y[..total],
-            &mut self.z[..total],
-        );
-        let mut at = 0;
+        let (mut xs, mut ys, mut zs) = (&mut self.x[..], &mut self.y[..], &mut self.z[..]);
         for &(s0, e0) in spans {
-            for (j, p) in (at..).zip(&grid.pts[s0..e0]) {
-                xs[j] = (p[0] - o[0]) as f32;
-                ys[j] = (p[1] - o[1]) as f32;
-                zs[j] = (p[2] - o[2]) as f32;
+            let n = e0 - s0;
+            let (x, xr) = xs.split_at_mut(n);
+            let (y, yr) = ys.split_at_mut(n);
+            let (z, zr) = zs.split_at_mut(n);
+            for (((x, y), z), p) in x.iter_mut().zip(y).zip(z).zip(&grid.pts[s0..e0]) {
+                *x = (p[0] - o[0]) as f32;
+                *y = (p[1] - o[1]) as f32;
+                *z = (p[2] - o[2]) as f32;
             }
-            at += e0 - s0;
+            (xs, ys, zs) = (xr, yr, zr);
         }
         self.pos.clear();
         self.d.resize(padded, 0.0);
