@@ -1,7 +1,10 @@
-//! kNN queries over large gathered blocks (isolated points): an exact f32 pre-filter.
+//! The f32 block of kNN queries: exact queries over large gathered blocks (isolated
+//! points), and the block of the k-nearest sums ([`super::sums`]).
 //!
 //! The cells are gathered as f32 coordinates relative to the centre of the query's cell
-//! (structure of arrays, padded to whole lanes), so the distance pass is a plain 8-lane loop that LLVM vectorises with the SSE2 baseline. The f32 squared
+//! (structure of arrays, padded to whole lanes), so the distance pass is a plain 8-lane
+//! loop that LLVM vectorises with the SSE2 baseline (the sums' kernels, in [`sse`], use
+//! explicit lanes). The f32 squared
 //! distances differ from the f64 ones (nanoflann's, see [`dist2`]) by at most `ε`
 //! ([`eps_bound`] has the proof). With `t` any threshold that at least k f32 distances
 //! reach, the k-th exact distance is at most `t + ε`, so every point among the exact k
@@ -9,18 +12,15 @@
 //! recomputed in f64 and, if more than k, selected exactly. The threshold comes from
 //! vectorised counts, starting from the previous query's k-th distance.
 
-use glam::{DVec4, Vec4};
+mod sse;
 
 use super::Knn;
 use crate::perception::Point3;
 use crate::perception::grid::{Grid, dist2};
+use sse::WIDE;
 
 /// Lanes of the distance and count loops.
 const LANES: usize = 8;
-/// Lanes of one SSE register of f32, for loops that LLVM keeps in registers.
-const SSE: usize = 4;
-/// Values per step of the SSE loops (four registers); the block is padded to it.
-const WIDE: usize = 16;
 /// Relative coordinates beyond this go to the f64 fallback (f32 squares would overflow).
 const MAX_REL: f64 = 1e15;
 /// Count refinements of the threshold per query.
@@ -221,109 +221,6 @@ impl Block32 {
         }
         cnt.iter().map(|&c| c as usize).sum()
     }
-
-    /// Like [`Self::pass`] (explicit SSE lanes), counting the distances at most `t0`
-    /// and at most `t1`.
-    #[inline]
-    pub fn pass2(&mut self, q: [f32; 3], t0: f32, t1: f32) -> (usize, usize) {
-        let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
-        let (t0, t1) = (Vec4::splat(t0), Vec4::splat(t1));
-        let (mut c0, mut c1) = (Vec4::ZERO, Vec4::ZERO);
-        let pts = self
-            .x
-            .chunks_exact(WIDE)
-            .zip(self.y.chunks_exact(WIDE))
-            .zip(self.z.chunks_exact(WIDE));
-        for (((xs, ys), zs), ds) in pts.zip(self.d.chunks_exact_mut(WIDE)) {
-            let d: [Vec4; 4] = std::array::from_fn(|j| {
-                let r = j * SSE..(j + 1) * SSE;
-                let dx = Vec4::from_slice(&xs[r.clone()]) - qx;
-                let dy = Vec4::from_slice(&ys[r.clone()]) - qy;
-                let dz = Vec4::from_slice(&zs[r]) - qz;
-                // The scalar evaluation order, so the error analysis of the f32 path holds.
-                dx * dx + dy * dy + dz * dz
-            });
-            for (j, v) in d.iter().enumerate() {
-                v.write_to_slice(&mut ds[j * SSE..(j + 1) * SSE]);
-            }
-            c0 += ones(d, t0);
-            c1 += ones(d, t1);
-        }
-        (lanes_count(c0), lanes_count(c1))
-    }
-
-    /// Number of the last pass's distances at most `t`.
-    #[inline]
-    pub fn count4(&self, t: f32) -> usize {
-        let t = Vec4::splat(t);
-        let mut c = Vec4::ZERO;
-        for ds in self.d.chunks_exact(WIDE) {
-            c += ones(load4(ds), t);
-        }
-        lanes_count(c)
-    }
-
-    /// Number of the last pass's distances equal to `v`.
-    #[inline]
-    pub fn count_equal(&self, v: f32) -> usize {
-        let v = Vec4::splat(v);
-        let mut c = Vec4::ZERO;
-        for ds in self.d.chunks_exact(WIDE) {
-            let d = load4(ds);
-            let one = |x: Vec4| Vec4::select(x.cmpeq(v), Vec4::ONE, Vec4::ZERO);
-            c += (one(d[0]) + one(d[1])) + (one(d[2]) + one(d[3]));
-        }
-        lanes_count(c)
-    }
-
-    /// Largest of the last pass's distances at most `t` (0 if none).
-    #[inline]
-    pub fn max_at_most(&self, t: f32) -> f32 {
-        let t = Vec4::splat(t);
-        let mut top = [Vec4::ZERO; 4];
-        for ds in self.d.chunks_exact(WIDE) {
-            for (tp, d) in top.iter_mut().zip(load4(ds)) {
-                *tp = tp.max(Vec4::select(d.cmple(t), d, Vec4::ZERO));
-            }
-        }
-        top[0].max(top[1]).max(top[2].max(top[3])).max_element()
-    }
-
-    /// Sum of the f32 square roots of the last pass's distances at most `t`, and the
-    /// largest of those distances (0 if none). Each lane adds four roots in f32 (two
-    /// roundings deep: relative error at most `2u` of the sum), then accumulates in f64.
-    #[inline]
-    pub fn root_sum_max(&self, t: f32) -> (f64, f32) {
-        let t = Vec4::splat(t);
-        let mut acc = DVec4::ZERO;
-        let mut top = Vec4::ZERO;
-        for ds in self.d.chunks_exact(WIDE) {
-            let r = load4(ds).map(|d| Vec4::select(d.cmple(t), d, Vec4::ZERO));
-            top = top.max(r[0].max(r[1]).max(r[2].max(r[3])));
-            let s = (r[0].sqrt() + r[1].sqrt()) + (r[2].sqrt() + r[3].sqrt());
-            acc += s.as_dvec4();
-        }
-        (acc.element_sum(), top.max_element())
-    }
-}
-
-/// Four SSE registers from a chunk of `WIDE` values.
-#[inline(always)]
-fn load4(ds: &[f32]) -> [Vec4; 4] {
-    std::array::from_fn(|j| Vec4::from_slice(&ds[j * SSE..(j + 1) * SSE]))
-}
-
-/// Per lane, how many of the four registers are at most `t` (as f32).
-#[inline(always)]
-fn ones(d: [Vec4; 4], t: Vec4) -> Vec4 {
-    let one = |x: Vec4| Vec4::select(x.cmple(t), Vec4::ONE, Vec4::ZERO);
-    (one(d[0]) + one(d[1])) + (one(d[2]) + one(d[3]))
-}
-
-/// Total of f32 lane counts (exact: far below 2²⁴).
-#[inline(always)]
-fn lanes_count(c: Vec4) -> usize {
-    c.element_sum() as usize
 }
 
 impl Knn {
