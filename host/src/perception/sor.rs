@@ -291,6 +291,37 @@ mod tests {
     }
 
     #[test]
+    fn f32_path_matches_on_adversarial_clouds() {
+        let mut r = crate::rng::Rng::seed_from_u64(77);
+        let sheet = |r: &mut crate::rng::Rng, n: usize, o: Point3| -> Vec<Point3> {
+            (0..n)
+                .map(|_| {
+                    [
+                        o[0] + r.next_f64() * 0.1,
+                        o[1] + r.next_f64() * 0.1,
+                        o[2] + 0.001 * r.normal(),
+                    ]
+                })
+                .collect()
+        };
+        // Far from the origin (f32 cannot hold the absolute coordinates).
+        let far = sheet(&mut r, 1500, [1.0e4, -2.0e4, 3.0e3]);
+        // An extreme outlier and a distant clump of exact duplicates.
+        let mut wild = sheet(&mut r, 1500, [0.0; 3]);
+        wild.push([1.0e7, 0.0, 0.0]);
+        wild.extend([[0.5, 0.5, 0.5]; 30]);
+        // Collinear points with equal spacing (ties everywhere) and a few off the line.
+        let mut line: Vec<Point3> = (0..900).map(|i| [i as f64 * 1e-3, 0.0, 0.0]).collect();
+        line.extend((0..9).map(|i| [0.3, 0.05 * i as f64, 0.01]));
+        for (name, pts) in [("far", far), ("wild", wild), ("line", line)] {
+            for (k, ratio) in [(20, 2.0), (7, 1.0), (30, 0.3)] {
+                let got = statistical_outlier_removal(&pts, k, ratio).unwrap();
+                assert_eq!(got, reference(&pts, k, ratio), "{name} k {k} ratio {ratio}");
+            }
+        }
+    }
+
+    #[test]
     fn bounded_decision_defers_points_within_the_error_of_the_threshold() {
         let exact = |v: f64| MeanDistance { mean: v, err: 0.0 };
         let mut means: Vec<MeanDistance> = (1..=50).map(|i| exact(i as f64 * 1e-3)).collect();
