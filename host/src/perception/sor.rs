@@ -19,6 +19,13 @@
 //! A consequence worth knowing: a point whose k nearest neighbours are all exact duplicates
 //! of it has `avg = 0` and is removed, as in Open3D. Kept indices are returned ascending, so
 //! the filter keeps the input order.
+//!
+//! How it is computed: the standalone filter first takes every `avg` in f32 with a proven
+//! error bound ([`super::knn`]'s sums), bounds the threshold's error from those bounds,
+//! and decides every point whose interval lies on one side of the threshold's interval.
+//! The intervals are nanometres wide, so that decides every point of a real cloud; if one
+//! is left undecided, the exact f64 search (the one that also records neighbour lists for
+//! the pipeline) decides them all. Either way the kept set is the exact semantics' one.
 
 use super::Point3;
 use super::error::FilterError;
