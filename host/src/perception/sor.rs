@@ -191,7 +191,8 @@ fn keep_by_threshold(avg: &[f64], std_ratio: f64) -> Vec<usize> {
 /// in the sums is the exact one. With `eᵢ` the bounds, the mean moves by at most
 /// `dm = Σeᵢ / n`, the deviations `aᵢ − mean` (i in `V`) by `eᵢ + dm` each, so their
 /// Euclidean norm by at most `‖e‖ + √n·dm` and the standard deviation by that over
-/// `√(n − 1)`. A relative `1e-10` covers the rounding of both sides' sums.
+/// `√(n − 1)`. Each side's threshold is n-term f64 sums: a relative `(4n + 16)·2⁻⁵³`
+/// covers the rounding of both.
 fn keep_by_bounded_threshold(means: &[MeanDistance], std_ratio: f64) -> Option<Vec<usize>> {
     let n = means.len();
     let t = threshold(means.iter().map(|m| m.mean), n, std_ratio);
@@ -205,7 +206,8 @@ fn keep_by_bounded_threshold(means: &[MeanDistance], std_ratio: f64) -> Option<V
     } else {
         0.0
     };
-    let dt = (dm + std_ratio * ds) * (1.0 + 1e-6) + 1e-10 * t.abs();
+    let rounding = (4.0 * nf + 16.0) * (f64::EPSILON / 2.0);
+    let dt = (dm + std_ratio * ds) * (1.0 + 1e-6) + rounding * t.abs();
     let mut kept = Vec::with_capacity(n);
     for (i, m) in means.iter().enumerate() {
         if m.err == 0.0 && m.mean <= 0.0 {

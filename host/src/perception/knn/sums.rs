@@ -18,7 +18,9 @@
 //! the exact distance, to first order. `5u(s + l)` bounds it with a wide margin. Picking
 //! the k smallest of values each within `e` of the exact ones changes their sum by at most
 //! `k·e`, with `e` taken at the largest distance involved (the k-th f32 distance plus `e`
-//! bounds the exact k-th one). The f64 sum of the roots adds a relative `1e-15` at most.
+//! bounds the exact k-th one). The summed roots carry `2u` relative error from the f32
+//! additions of four roots per lane, and `(k + 24)·2⁻⁵³` from the f64 accumulation, the
+//! lane total and at most `SURPLUS` subtractions (relative to the sum before them).
 
 use super::{BOUND_MARGIN, Knn, block_bounds, guarantee2};
 use crate::perception::Point3;
@@ -26,6 +28,8 @@ use crate::perception::grid::Grid;
 
 /// `2⁻²⁴`, the unit roundoff of f32.
 const U32: f64 = 1.0 / 16_777_216.0;
+/// `2⁻⁵³`, the unit roundoff of f64.
+const U64: f64 = f64::EPSILON / 2.0;
 /// Count refinements of the threshold per query.
 const REFINE: usize = 16;
 /// A threshold reached by at most this many more than k values is accepted.
@@ -62,7 +66,7 @@ impl Knn {
             let c = cell.c;
             self.row_spans(grid, c);
             let block = block_bounds(grid, c, 1);
-            let f32_ok = self.block_len >= k && self.gather32(grid, c);
+            let mut f32_ok = self.block_len >= k && self.gather32(grid, c);
             for s in cell.start as usize..cell.end as usize {
                 let q = grid.point(s);
                 let o = grid.orig[s] as usize;
@@ -87,6 +91,11 @@ impl Knn {
                 out[o] = self.exact_mean(k);
                 self.kth_at[s] = kth2.sqrt();
                 prev = Some((q, kth2.sqrt()));
+                // The exact search may have gathered another block into `b32` (an
+                // isolated-style search): gather this cell's again for the next query.
+                if f32_ok {
+                    f32_ok = self.gather32(grid, c);
+                }
             }
         }
         for i in 0..self.deferred.len() {
@@ -125,7 +134,7 @@ impl Knn {
         let e = 5.0 * U32 * (kth + l) * (1.0 + 1e-6);
         MeanDistance {
             mean: sum / k as f64,
-            err: e + (2.0 * U32 + 1e-14) * (gross / k as f64) * (1.0 + 1e-6),
+            err: e + (2.0 * U32 + (k + 24) as f64 * U64) * (gross / k as f64) * (1.0 + 1e-6),
         }
     }
 
@@ -163,6 +172,7 @@ impl Knn {
         guess2: f64,
     ) -> Option<(f64, f64, f64)> {
         let b = &mut self.b32;
+        debug_assert!(b.len() >= k, "the block holds at least k points");
         let q32 = b.relative(q);
         // A previous k-th of 0 (duplicates) says nothing about this one.
         let g = if guess2.is_finite() && guess2 > 0.0 {

@@ -87,7 +87,8 @@ impl Block32 {
 
     /// Sum of the f32 square roots of the last pass's distances at most `t`, and the
     /// largest of those distances (0 if none). Each lane adds four roots in f32 (two
-    /// roundings deep: relative error at most `2u` of the sum), then accumulates in f64.
+    /// roundings deep: relative error at most `2u` of the sum), then accumulates in f64
+    /// (the caller bounds that part too).
     #[inline]
     pub fn root_sum_max(&self, t: f32) -> (f64, f32) {
         let t = Vec4::splat(t);
@@ -116,7 +117,8 @@ fn ones(d: [Vec4; 4], t: Vec4) -> Vec4 {
     (one(d[0]) + one(d[1])) + (one(d[2]) + one(d[3]))
 }
 
-/// Total of f32 lane counts (exact: far below 2²⁴).
+/// Total of f32 lane counts: exact below 2²⁴ points, and only counts near k (far below)
+/// decide anything.
 #[inline(always)]
 fn lanes_count(c: Vec4) -> usize {
     c.element_sum() as usize
