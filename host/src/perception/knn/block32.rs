@@ -45,6 +45,8 @@ pub(super) struct Block32 {
     eps: f64,
     /// Bound (metres) of every gathered point's offset from `origin`, along each axis.
     half_extent: f64,
+    /// Counts the gathers, so that a caller can tell whether its block was replaced.
+    generation: u64,
     /// f32 squared distances of the last pass.
     d: Vec<f32>,
     /// Scratch of the compaction: one bit per lane, and the kept lanes.
@@ -74,6 +76,7 @@ fn push_rel(v: &mut Vec<f32>, xs: &[f64], o: f64) {
 impl Block32 {
     /// Starts a block relative to the centre of cell `c`.
     pub fn begin(&mut self, grid: &Grid, c: [i64; 3]) {
+        self.generation = self.generation.wrapping_add(1);
         self.x.clear();
         self.y.clear();
         self.z.clear();
@@ -122,6 +125,7 @@ impl Block32 {
         spans: &[(usize, usize)],
         reach: i64,
     ) {
+        self.generation = self.generation.wrapping_add(1);
         for a in 0..3 {
             self.origin[a] = grid.cell_lo(c[a], a) + 0.5 * grid.h;
         }
@@ -166,6 +170,11 @@ impl Block32 {
         }
         self.eps = eps_bound(l);
         self.half_extent = l;
+    }
+
+    /// Changes whenever another block is gathered.
+    pub fn generation(&self) -> u64 {
+        self.generation
     }
 
     /// Number of real points in the block (0 when the block cannot use f32).

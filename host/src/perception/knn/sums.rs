@@ -67,6 +67,7 @@ impl Knn {
             self.row_spans(grid, c);
             let block = block_bounds(grid, c, 1);
             let mut f32_ok = self.block_len >= k && self.gather32(grid, c);
+            let mut gathered = self.b32.generation();
             for s in cell.start as usize..cell.end as usize {
                 let q = grid.point(s);
                 let o = grid.orig[s] as usize;
@@ -92,9 +93,10 @@ impl Knn {
                 self.kth_at[s] = kth2.sqrt();
                 prev = Some((q, kth2.sqrt()));
                 // The exact search may have gathered another block into `b32` (an
-                // isolated-style search): gather this cell's again for the next query.
-                if f32_ok {
+                // isolated-style search): then gather this cell's again.
+                if f32_ok && self.b32.generation() != gathered {
                     f32_ok = self.gather32(grid, c);
+                    gathered = self.b32.generation();
                 }
             }
         }
