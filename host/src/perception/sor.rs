@@ -52,39 +52,27 @@ impl StatisticalOutlierFilter {
         neighbors: usize,
         std_ratio: f64,
     ) -> Result<Vec<usize>, FilterError> {
-        if neighbors == 0 {
-            return Err(FilterError::InvalidParameter {
-                name: "sor neighbors",
-                reason: "must be at least 1".into(),
-            });
-        }
-        if !(std_ratio.is_finite() && std_ratio > 0.0) {
-            return Err(FilterError::InvalidParameter {
-                name: "sor std_ratio",
-                reason: format!("must be finite and > 0, got {std_ratio}"),
-            });
-        }
-        let n = points.len();
-        if n == 0 {
+        validate(neighbors, std_ratio)?;
+        if points.is_empty() {
             return Ok(Vec::new());
         }
+        self.build_grid(points, neighbors)?;
         // The f32 means decide every point unless one lies within their error of the
         // threshold (rare: the band is a few nanometres wide); then the exact search.
-        let h = knn_cell_size(points, neighbors, &mut self.probe);
-        self.grid.build(points, h)?;
         self.bounded.clear();
-        self.bounded.resize(n, MeanDistance::default());
+        self.bounded.resize(points.len(), MeanDistance::default());
         self.knn
             .mean_distances(&self.grid, neighbors, &mut self.bounded);
         if let Some(kept) = keep_by_bounded_threshold(&self.bounded, std_ratio) {
             return Ok(kept);
         }
-        self.mean_distances(points, neighbors, None)?;
+        self.exact_means(neighbors, None);
         Ok(keep_by_threshold(&self.avg, std_ratio))
     }
 
-    /// Like [`Self::run`], and also records every point's neighbour list in `lists`, for
-    /// the radius filter and DBSCAN of the pipeline (see [`super::neighbours`]).
+    /// Like [`Self::run`] (always by the exact search), and also records every point's
+    /// neighbour list in `lists`, for the radius filter and DBSCAN of the pipeline (see
+    /// [`super::neighbours`]).
     pub(crate) fn run_with_lists(
         &mut self,
         points: &[Point3],
@@ -92,37 +80,25 @@ impl StatisticalOutlierFilter {
         std_ratio: f64,
         lists: &mut NeighbourLists,
     ) -> Result<Vec<usize>, FilterError> {
-        let kept = self.run_checked(points, neighbors, std_ratio, Some(lists))?;
-        Ok(kept)
-    }
-
-    fn run_checked(
-        &mut self,
-        points: &[Point3],
-        neighbors: usize,
-        std_ratio: f64,
-        lists: Option<&mut NeighbourLists>,
-    ) -> Result<Vec<usize>, FilterError> {
-        if neighbors == 0 || !(std_ratio.is_finite() && std_ratio > 0.0) {
-            return self.run(points, neighbors, std_ratio);
-        }
+        validate(neighbors, std_ratio)?;
         if points.is_empty() {
             return Ok(Vec::new());
         }
-        self.mean_distances(points, neighbors, lists)?;
+        self.build_grid(points, neighbors)?;
+        self.exact_means(neighbors, Some(lists));
         Ok(keep_by_threshold(&self.avg, std_ratio))
     }
 
-    /// Fills `avg` with every point's mean distance to its `k` nearest (self included).
-    fn mean_distances(
-        &mut self,
-        points: &[Point3],
-        k: usize,
-        lists: Option<&mut NeighbourLists>,
-    ) -> Result<(), FilterError> {
-        let n = points.len();
+    /// The kNN grid of `points`, with a cell size for `k` neighbours.
+    fn build_grid(&mut self, points: &[Point3], k: usize) -> Result<(), FilterError> {
         let h = knn_cell_size(points, k, &mut self.probe);
-        self.grid.build(points, h)?;
+        self.grid.build(points, h)
+    }
+
+    /// Fills `avg` with every grid point's exact mean distance to its `k` nearest (self
+    /// included), and `lists` with their neighbours.
+    fn exact_means(&mut self, k: usize, lists: Option<&mut NeighbourLists>) {
+        let n = self.grid.len();
         self.avg.clear();
         self.avg.resize(n, 0.0);
         let mut lists = lists;
@@ -149,8 +125,24 @@ impl StatisticalOutlierFilter {
             }),
             None => self.knn.for_each_distances(&self.grid, k, mean),
         }
-        Ok(())
     }
+}
+
+/// The filter's parameters: at least one neighbour, a finite positive ratio.
+fn validate(neighbors: usize, std_ratio: f64) -> Result<(), FilterError> {
+    if neighbors == 0 {
+        return Err(FilterError::InvalidParameter {
+            name: "sor neighbors",
+            reason: "must be at least 1".into(),
+        });
+    }
+    if !(std_ratio.is_finite() && std_ratio > 0.0) {
+        return Err(FilterError::InvalidParameter {
+            name: "sor std_ratio",
+            reason: format!("must be finite and > 0, got {std_ratio}"),
+        });
+    }
+    Ok(())
 }
 
 /// Open3D's cloud-level threshold `mean + std_ratio · std` over the per-point mean
