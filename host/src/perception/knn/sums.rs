@@ -71,21 +71,31 @@ impl Knn {
             for s in cell.start as usize..cell.end as usize {
                 let q = grid.point(s);
                 let o = grid.orig[s] as usize;
+                // An upper bound of the k-th squared distance when the f32 answer was
+                // found but the block could not prove it (the exact search then starts
+                // from the wider block).
+                let mut known2 = None;
                 if f32_ok {
                     let guess2 = prev.map_or(f64::INFINITY, |(_, kth)| kth * kth);
-                    if let Some((sum, kth, gross)) = self.root_sum32(grid, q, k, guess2)
-                        && let m = self.bounded_mean(k, sum, kth, gross)
-                        && let kth_up = (kth + m.err) * (1.0 + BOUND_MARGIN)
-                        && kth_up * kth_up <= guarantee2(q, block.0, block.1, margin)
-                        && m.mean > m.err
-                    {
-                        out[o] = m;
-                        self.kth_at[s] = kth_up;
-                        prev = Some((q, kth_up));
-                        continue;
+                    if let Some((sum, kth, gross)) = self.root_sum32(grid, q, k, guess2) {
+                        let m = self.bounded_mean(k, sum, kth, gross);
+                        let kth_up = (kth + m.err) * (1.0 + BOUND_MARGIN);
+                        if kth_up * kth_up <= guarantee2(q, block.0, block.1, margin)
+                            && m.mean > m.err
+                        {
+                            out[o] = m;
+                            self.kth_at[s] = kth_up;
+                            prev = Some((q, kth_up));
+                            continue;
+                        }
+                        known2 = Some(kth_up * kth_up);
                     }
                 }
-                let Some(kth2) = self.block_query(grid, q, c, block, k, prev) else {
+                let found = match known2 {
+                    Some(b2) => self.fallback(grid, q, c, k, b2),
+                    None => self.block_query(grid, q, c, block, k, prev),
+                };
+                let Some(kth2) = found else {
                     self.deferred.push(s as u32);
                     continue;
                 };
