@@ -352,9 +352,8 @@ impl Knn {
     }
 
     /// Gathers the cells of `g`'s `(2r+1)^3` block around `c` that may hold points within
-    /// `sqrt(bound2)` of `q` (all of them for an infinite bound): rows out of reach are
-    /// skipped and each row is cut to the x range in reach. `map` translates `g`'s sorted
-    /// positions into the main grid's.
+    /// `sqrt(bound2)` of `q` (all of them for an infinite bound), as [`Self::reach_spans`]
+    /// finds them. `map` translates `g`'s sorted positions into the main grid's.
     pub(super) fn gather_reach(
         &mut self,
         g: &Grid,
@@ -365,6 +364,18 @@ impl Knn {
         bound2: f64,
     ) {
         self.clear_block();
+        self.reach_spans(g, q, c, r, bound2);
+        for i in 0..self.far_spans.len() {
+            let (s0, e0) = self.far_spans[i];
+            self.push_points(g, map, s0, e0);
+        }
+    }
+
+    /// The row slices (in `far_spans`) of the cells of `g`'s `(2r+1)^3` block around `c`
+    /// that may hold points within `sqrt(bound2)` of `q`: rows out of reach are skipped
+    /// and each row is cut to the x range in reach.
+    pub(super) fn reach_spans(&mut self, g: &Grid, q: Point3, c: [i64; 3], r: i64, bound2: f64) {
+        self.far_spans.clear();
         let b = if bound2.is_finite() {
             bound2.sqrt() * (1.0 + BOUND_MARGIN) + BOUND_MARGIN * g.h
         } else {
@@ -394,8 +405,8 @@ impl Knn {
         );
         for z in z0..=z1 {
             for y in y0..=y1 {
-                if let Some((s0, e0)) = g.row_span(x0, x1, y, z) {
-                    self.push_points(g, map, s0, e0);
+                if let Some(span) = g.row_span(x0, x1, y, z) {
+                    self.far_spans.push(span);
                 }
             }
         }

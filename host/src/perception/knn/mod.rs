@@ -58,6 +58,8 @@ pub(crate) struct Knn {
     block_len: usize,
     /// The f32 block and the cell boxes of isolated queries (boxes built on the first).
     b32: Block32,
+    /// The f32 5×5×5 block of a sums query whose 3×3×3 block could not prove it.
+    b32_wide: Block32,
     boxes: CellBoxes,
     /// k-th distance (metres) of every sorted point found so far (infinite: not yet).
     kth_at: Vec<f64>,

@@ -22,6 +22,7 @@
 //! additions of four roots per lane, and `(k + 24)·2⁻⁵³` from the f64 accumulation, the
 //! lane total and at most `SURPLUS` subtractions (relative to the sum before them).
 
+use super::block32::Block32;
 use super::{BOUND_MARGIN, Knn, block_bounds, guarantee2};
 use crate::perception::Point3;
 use crate::perception::grid::Grid;
@@ -77,8 +78,10 @@ impl Knn {
                 let mut known2 = None;
                 if f32_ok {
                     let guess2 = prev.map_or(f64::INFINITY, |(_, kth)| kth * kth);
-                    if let Some((sum, kth, gross)) = self.root_sum32(grid, q, k, guess2) {
-                        let m = self.bounded_mean(k, sum, kth, gross);
+                    if let Some((sum, kth, gross)) =
+                        Self::root_sum32(&mut self.b32, grid.h, q, k, guess2)
+                    {
+                        let m = Self::bounded_mean(&self.b32, k, sum, kth, gross);
                         let kth_up = (kth + m.err) * (1.0 + BOUND_MARGIN);
                         if kth_up * kth_up <= guarantee2(q, block.0, block.1, margin)
                             && m.mean > m.err
@@ -90,6 +93,14 @@ impl Knn {
                         }
                         known2 = Some(kth_up * kth_up);
                     }
+                }
+                if let Some(b2) = known2
+                    && let Some((m, kth_up)) = self.wide_mean(grid, q, c, k, b2)
+                {
+                    out[o] = m;
+                    self.kth_at[s] = kth_up;
+                    prev = Some((q, kth_up));
+                    continue;
                 }
                 let found = match known2 {
                     Some(b2) => self.fallback(grid, q, c, k, b2),
@@ -116,6 +127,32 @@ impl Knn {
         }
     }
 
+    /// The f32 mean of grid point `q` of cell `c` over its 5×5×5 block, cut to the cells
+    /// within `bound2` (an upper bound of its k-th squared distance), with an upper bound
+    /// of its k-th distance; `None` if that block cannot prove it either. Uses its own
+    /// block buffer, so the cell's 3×3×3 block stays gathered.
+    fn wide_mean(
+        &mut self,
+        grid: &Grid,
+        q: Point3,
+        c: [i64; 3],
+        k: usize,
+        bound2: f64,
+    ) -> Option<(MeanDistance, f64)> {
+        self.reach_spans(grid, q, c, 2, bound2);
+        let b = &mut self.b32_wide;
+        b.gather_coords(grid, c, &self.far_spans, 2);
+        if b.len() < k {
+            return None;
+        }
+        let (sum, kth, gross) = Self::root_sum32(b, grid.h, q, k, bound2)?;
+        let m = Self::bounded_mean(b, k, sum, kth, gross);
+        let kth_up = (kth + m.err) * (1.0 + BOUND_MARGIN);
+        let (lo, hi) = block_bounds(grid, c, 2);
+        let proven = kth_up * kth_up <= guarantee2(q, lo, hi, BOUND_MARGIN * grid.h);
+        (proven && m.mean > m.err).then_some((m, kth_up))
+    }
+
     /// The mean of an isolated grid point `s` (fewer than k points in its block), after
     /// all the others: every cell within a proven bound of its k-th distance is gathered
     /// (so the block holds its k nearest) and summed in f32 as the other queries are.
@@ -128,8 +165,9 @@ impl Knn {
             let reach = self.cells_within(grid, c, t);
             self.b32.gather_coords(grid, c, &self.far_spans, reach);
             if self.b32.len() >= k
-                && let Some((sum, kth, gross)) = self.root_sum32(grid, q, k, bound2)
-                && let m = self.bounded_mean(k, sum, kth, gross)
+                && let Some((sum, kth, gross)) =
+                    Self::root_sum32(&mut self.b32, grid.h, q, k, bound2)
+                && let m = Self::bounded_mean(&self.b32, k, sum, kth, gross)
                 && m.mean > m.err
             {
                 return m;
@@ -141,8 +179,8 @@ impl Knn {
     }
 
     /// The mean of an f32 sum over the current block, with its error bound (module docs).
-    fn bounded_mean(&self, k: usize, sum: f64, kth: f64, gross: f64) -> MeanDistance {
-        let l = self.b32.half_extent();
+    fn bounded_mean(b: &Block32, k: usize, sum: f64, kth: f64, gross: f64) -> MeanDistance {
+        let l = b.half_extent();
         let e = 5.0 * U32 * (kth + l) * (1.0 + 1e-6);
         MeanDistance {
             mean: sum / k as f64,
@@ -177,20 +215,19 @@ impl Knn {
     /// rounding error). `guess2` estimates the k-th squared distance (or is infinite).
     #[inline]
     fn root_sum32(
-        &mut self,
-        grid: &Grid,
+        b: &mut Block32,
+        h: f64,
         q: Point3,
         k: usize,
         guess2: f64,
     ) -> Option<(f64, f64, f64)> {
-        let b = &mut self.b32;
         debug_assert!(b.len() >= k, "the block holds at least k points");
         let q32 = b.relative(q);
         // A previous k-th of 0 (duplicates) says nothing about this one.
         let g = if guess2.is_finite() && guess2 > 0.0 {
             guess2
         } else {
-            grid.h * grid.h
+            h * h
         };
         let g = g.min(f64::from(f32::MAX)) as f32;
         let (t0, t1) = (g * LOW, g * HIGH);
