@@ -16,6 +16,7 @@
 
 mod block32;
 mod fallback;
+mod gather;
 mod select;
 mod sums;
 
