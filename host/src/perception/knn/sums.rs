@@ -38,8 +38,7 @@ const SLOP: usize = 2;
 /// Beyond this many surplus values after the refinements, the query is searched exactly.
 const SURPLUS: usize = 8;
 /// The first pass counts at these multiples of the previous k-th squared distance.
-const LOW: f32 = 0.9;
-const HIGH: f32 = 1.25;
+const FIRST: [f32; 2] = [0.9, 1.25];
 
 /// One point's mean k-nearest distance (metres) and a bound of its error (0: exact).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -230,13 +229,13 @@ impl Knn {
             h * h
         };
         let g = g.min(f64::from(f32::MAX)) as f32;
-        let (t0, t1) = (g * LOW, g * HIGH);
-        let (c0, c1) = b.pass2(q32, t0, t1);
+        let ts = FIRST.map(|f| g * f);
+        let cs = b.pass_counts(q32, ts);
         // Bracket: lo is reached by fewer than k values, hi by at least k. The padding
         // lies at an infinite distance, so f32::MAX is reached by every real point.
         let (mut lo, mut lo_c) = (0.0f32, 0usize);
         let (mut hi, mut hi_c) = (f32::MAX, b.len());
-        for (t, c) in [(t0, c0), (t1, c1)] {
+        for (&t, &c) in ts.iter().zip(&cs) {
             if c >= k {
                 if c < hi_c {
                     (hi, hi_c) = (t, c);

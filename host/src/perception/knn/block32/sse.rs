@@ -18,13 +18,13 @@ const SSE: usize = 4;
 pub(super) const WIDE: usize = 16;
 
 impl Block32 {
-    /// Like [`Self::pass`] (explicit SSE lanes), counting the distances at most `t0`
-    /// and at most `t1`.
+    /// Like [`Self::pass`] (explicit SSE lanes), counting the distances at most each of
+    /// the thresholds `ts`.
     #[inline]
-    pub fn pass2(&mut self, q: [f32; 3], t0: f32, t1: f32) -> (usize, usize) {
+    pub fn pass_counts<const N: usize>(&mut self, q: [f32; 3], ts: [f32; N]) -> [usize; N] {
         let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
-        let (t0, t1) = (Vec4::splat(t0), Vec4::splat(t1));
-        let (mut c0, mut c1) = (Vec4::ZERO, Vec4::ZERO);
+        let ts = ts.map(Vec4::splat);
+        let mut cs = [Vec4::ZERO; N];
         let pts = self
             .x
             .chunks_exact(WIDE)
@@ -42,10 +42,11 @@ impl Block32 {
             for (j, v) in d.iter().enumerate() {
                 v.write_to_slice(&mut ds[j * SSE..(j + 1) * SSE]);
             }
-            c0 += ones(d, t0);
-            c1 += ones(d, t1);
+            for (c, &t) in cs.iter_mut().zip(&ts) {
+                *c += ones(d, t);
+            }
         }
-        (lanes_count(c0), lanes_count(c1))
+        cs.map(lanes_count)
     }
 
     /// Number of the last pass's distances at most `t`.
