@@ -6,8 +6,10 @@
 //! distances to the block (see [`super::block32`]) are computed once, vectorised counts
 //! move a threshold until exactly k values (or a few more) are at most it, and one masked
 //! pass sums their f32 square roots (in f64). Surplus values at the threshold are taken
-//! off by value. Queries whose block cannot prove the answer, isolated points and means
-//! too close to 0 to be told from 0 go through the exact search instead (error 0).
+//! off by value. A query whose 3×3×3 block cannot prove its answer is summed over its
+//! 5×5×5 block; isolated points (fewer than k in their block) over the cells within a
+//! proven bound. What that cannot prove either, clumps that counts cannot split and
+//! means too close to 0 to be told from 0 go through the exact search (error 0).
 //!
 //! Error bound. With `u = 2⁻²⁴`, offsets from the block origin bounded by `l` per axis
 //! (the f64 offset, then f32 rounding: within `u·l(1 + 2⁻²⁸)` of the exact offset), a
