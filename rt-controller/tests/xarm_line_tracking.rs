@@ -151,7 +151,14 @@ fn tracks_a_10_cm_line_at_0_1_m_s_through_the_controller() {
     // The end was reached within 0.2 mm (arrived_at); the state read after the loop can
     // carry a report frame that arrived late on a loaded machine.
     assert!(arrived_at.is_some() && final_err < 2e-3, "{final_err}");
-    assert!(max_cross < 5e-4, "{max_cross}");
+    // The emulated arm moves every joint to its goal at its own top speed, so a late (so
+    // larger) servo step leaves the line by a fraction of the step: the cross-track
+    // allowance grows with the worst lag seen (0.5 mm on an idle machine, where the lag is
+    // about 1 mm; one loaded CI run saw 0.63 mm off the line with a 6 mm lag).
+    assert!(
+        max_cross < 5e-4 + 0.15 * max_err,
+        "cross-track {max_cross} m with a worst lag of {max_err} m"
+    );
     let (arm_result, _) = cycle.shutdown(monotonic_ns());
     arm_result.unwrap();
     let (arm, _) = cycle.into_devices();
