@@ -303,6 +303,21 @@ fn guarantee2(q: Point3, lo: [f64; 3], hi: [f64; 3], margin: f64) -> f64 {
     if g > 0.0 { g * g } else { -1.0 }
 }
 
+/// A regular lattice of `n[0] × n[1] × n[2]` points `step` metres apart (tests: many
+/// neighbours at exactly equal distances).
+#[cfg(test)]
+pub(super) fn lattice(n: [usize; 3], step: f64) -> Vec<Point3> {
+    let mut pts = Vec::new();
+    for i in 0..n[0] {
+        for j in 0..n[1] {
+            for l in 0..n[2] {
+                pts.push([i as f64 * step, j as f64 * step, l as f64 * step]);
+            }
+        }
+    }
+    pts
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -351,14 +366,7 @@ mod tests {
     #[test]
     fn ties_at_the_kth_distance_are_exact() {
         // A lattice: many neighbours at exactly equal distances.
-        let mut pts = Vec::new();
-        for i in 0..12 {
-            for j in 0..12 {
-                for l in 0..3 {
-                    pts.push([i as f64 * 0.01, j as f64 * 0.01, l as f64 * 0.01]);
-                }
-            }
-        }
+        let pts = lattice([12, 12, 3], 0.01);
         for k in [2, 7, 9, 20] {
             for h in [0.01, 0.013, 0.031] {
                 let mut g = Grid::default();

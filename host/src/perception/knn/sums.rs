@@ -380,14 +380,7 @@ mod tests {
 
     #[test]
     fn lattice_ties_and_tiny_clouds() {
-        let mut pts = Vec::new();
-        for i in 0..10 {
-            for j in 0..10 {
-                for l in 0..2 {
-                    pts.push([i as f64 * 0.01, j as f64 * 0.01, l as f64 * 0.01]);
-                }
-            }
-        }
+        let pts = super::super::lattice([10, 10, 2], 0.01);
         for k in [2, 5, 9, 20] {
             for h in [0.01, 0.013, 0.031] {
                 check(&pts, k, h);
