@@ -82,11 +82,9 @@ impl Knn {
                     if let Some((sum, kth, gross)) =
                         Self::root_sum32(&mut self.b32, grid.h, q, k, guess2)
                     {
-                        let m = Self::bounded_mean(&self.b32, k, sum, kth, gross);
-                        let kth_up = (kth + m.err) * (1.0 + BOUND_MARGIN);
-                        if kth_up * kth_up <= guarantee2(q, block.0, block.1, margin)
-                            && m.mean > m.err
-                        {
+                        let (m, kth_up, proven) =
+                            Self::proven_mean(&self.b32, q, k, (sum, kth, gross), block, margin);
+                        if proven {
                             out[o] = m;
                             self.kth_at[s] = kth_up;
                             prev = Some((q, kth_up));
@@ -147,11 +145,27 @@ impl Knn {
             return None;
         }
         let (sum, kth, gross) = Self::root_sum32(b, grid.h, q, k, bound2)?;
+        let block = block_bounds(grid, c, 2);
+        let margin = BOUND_MARGIN * grid.h;
+        let (m, kth_up, proven) = Self::proven_mean(b, q, k, (sum, kth, gross), block, margin);
+        proven.then_some((m, kth_up))
+    }
+
+    /// The bounded mean of an f32 sum `(sum, kth, gross)` over block `b`, an upper bound
+    /// of the k-th distance, and whether the answer is proven: the k nearest lie inside
+    /// the block of metric bounds `block` (within `margin`) and the mean is told from 0.
+    fn proven_mean(
+        b: &Block32,
+        q: Point3,
+        k: usize,
+        (sum, kth, gross): (f64, f64, f64),
+        block: ([f64; 3], [f64; 3]),
+        margin: f64,
+    ) -> (MeanDistance, f64, bool) {
         let m = Self::bounded_mean(b, k, sum, kth, gross);
         let kth_up = (kth + m.err) * (1.0 + BOUND_MARGIN);
-        let (lo, hi) = block_bounds(grid, c, 2);
-        let proven = kth_up * kth_up <= guarantee2(q, lo, hi, BOUND_MARGIN * grid.h);
-        (proven && m.mean > m.err).then_some((m, kth_up))
+        let inside = kth_up * kth_up <= guarantee2(q, block.0, block.1, margin);
+        (m, kth_up, inside && m.mean > m.err)
     }
 
     /// The mean of an isolated grid point `s` (fewer than k points in its block), after
