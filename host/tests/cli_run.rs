@@ -216,7 +216,18 @@ fn record_from_the_cell_while_it_executes_a_trajectory() {
     );
     let shutdown = rt.stop().unwrap();
     assert_eq!(shutdown.state.faults, 0);
-    assert!(shutdown.state.counters.setpoints_accepted >= 80);
+    // Every one of the 81 setpoints reached the controller and none was refused. A
+    // recorder that a loaded machine wakes late sends two in one control cycle; the
+    // older is then superseded, not lost, so the two counts add up to 81.
+    let c = shutdown.state.counters;
+    assert_eq!(c.setpoints_accepted + c.setpoints_superseded, 81, "{c:?}");
+    let rejected = c.rejected_non_finite
+        + c.rejected_quaternion
+        + c.rejected_workspace
+        + c.rejected_joint_limits
+        + c.rejected_stale;
+    assert_eq!(rejected, 0, "{c:?}");
+    assert!(c.setpoints_accepted >= 40, "{c:?}");
     let read = dexmulti::recording::read_recording(&out).unwrap();
     assert_eq!(read.frames.len(), 81);
     let with_box = read
