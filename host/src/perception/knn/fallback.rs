@@ -12,9 +12,12 @@
 use super::{BOUND_MARGIN, Knn, block_bounds, guarantee2};
 use crate::perception::Point3;
 use crate::perception::grid::{Grid, dist2};
+use glam::Vec4;
 
-/// Lanes of the cell-box loops.
+/// Lanes of the cell-box loops (the boxes are padded to a multiple).
 const LANES: usize = 8;
+/// Lanes of one SSE register of f32.
+const SSE: usize = 4;
 /// Absolute slack (cells) on the f32 box bounds, far above their rounding.
 const BOX_SLACK: f32 = 1e-3;
 
@@ -61,17 +64,15 @@ impl CellBoxes {
     /// Smallest `min_kth + sqrt(ub)` over the cells (cell units): with the last bounds, a
     /// bound of the query's k-th distance, since the k-th distance is 1-Lipschitz.
     fn lipschitz_bound(&self) -> f32 {
-        let mut acc = [f32::INFINITY; LANES];
+        let mut acc = Vec4::INFINITY;
         for (mk, ub) in self
             .min_kth
-            .chunks_exact(LANES)
-            .zip(self.ub.chunks_exact(LANES))
+            .chunks_exact(SSE)
+            .zip(self.ub.chunks_exact(SSE))
         {
-            for l in 0..LANES {
-                acc[l] = acc[l].min(mk[l] + ub[l].sqrt());
-            }
+            acc = acc.min(Vec4::from_slice(mk) + Vec4::from_slice(ub).sqrt());
         }
-        acc.iter().fold(f32::INFINITY, |m, &v| m.min(v))
+        acc.min_element()
     }
 
     fn build(&mut self, grid: &Grid) {
@@ -103,28 +104,23 @@ impl CellBoxes {
         // below this slack.
         let size = qc.iter().fold(self.size, |m, &v| m.max(v.abs()));
         let slack = BOX_SLACK + 1e-6 * size;
-        let half = 0.5 + slack;
+        let half = Vec4::splat(0.5 + slack);
+        let q = qc.map(Vec4::splat);
+        // Explicit lanes: left to LLVM, the f32 `max` (NaN-aware) kept this loop scalar.
         let it = self
             .cx
-            .chunks_exact(LANES)
-            .zip(self.cy.chunks_exact(LANES))
-            .zip(self.cz.chunks_exact(LANES))
-            .zip(self.lb.chunks_exact_mut(LANES))
-            .zip(self.ub.chunks_exact_mut(LANES));
+            .chunks_exact(SSE)
+            .zip(self.cy.chunks_exact(SSE))
+            .zip(self.cz.chunks_exact(SSE))
+            .zip(self.lb.chunks_exact_mut(SSE))
+            .zip(self.ub.chunks_exact_mut(SSE));
         for ((((xs, ys), zs), lb), ub) in it {
-            for l in 0..LANES {
-                let ax = (xs[l] - qc[0]).abs();
-                let ay = (ys[l] - qc[1]).abs();
-                let az = (zs[l] - qc[2]).abs();
-                let (gx, gy, gz) = (
-                    (ax - half).max(0.0),
-                    (ay - half).max(0.0),
-                    (az - half).max(0.0),
-                );
-                lb[l] = gx * gx + gy * gy + gz * gz;
-                let (fx, fy, fz) = (ax + half, ay + half, az + half);
-                ub[l] = fx * fx + fy * fy + fz * fz;
-            }
+            let a = [xs, ys, zs].map(Vec4::from_slice);
+            let a: [Vec4; 3] = std::array::from_fn(|i| (a[i] - q[i]).abs());
+            let g = a.map(|v| (v - half).max(Vec4::ZERO));
+            (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).write_to_slice(lb);
+            let f = a.map(|v| v + half);
+            (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).write_to_slice(ub);
         }
     }
 

@@ -301,10 +301,11 @@ impl Knn {
         let gross = sum;
         // Take the surplus off by value, largest first (ties: as many copies as needed).
         // `kth` stays an upper bound of the k-th f32 distance (the last value taken off).
-        let (mut n, mut cur) = (hi_c, hi);
+        // The sum's pass found the largest value: one surplus value needs no other pass.
+        let (mut n, mut cur, mut known) = (hi_c, hi, Some(kth));
         while n > k {
-            let top = b.max_at_most(cur);
-            let copies = b.count_equal(top);
+            let top = known.take().unwrap_or_else(|| b.max_at_most(cur));
+            let copies = if n - k == 1 { 1 } else { b.count_equal(top) };
             let drop = copies.min(n - k);
             sum -= drop as f64 * f64::from(top.sqrt());
             n -= drop;
