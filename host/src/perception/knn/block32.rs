@@ -2,7 +2,8 @@
 //! points), and the block of the k-nearest sums ([`super::sums`]).
 //!
 //! The cells are gathered as f32 coordinates relative to the centre of the query's cell
-//! (structure of arrays, padded to whole lanes), so the distance pass is a plain 8-lane
+//! (the sums copy theirs from one f32 set relative to the grid's centre, see
+//! [`Relative32`]; structure of arrays, padded to whole lanes), so the distance pass is a plain 8-lane
 //! loop that LLVM vectorises with the SSE2 baseline (the sums' kernels, in [`sse`], use
 //! explicit lanes). The f32 squared
 //! distances differ from the f64 ones (nanoflann's, see [`dist2`]) by at most `ε`
@@ -23,6 +24,11 @@ use sse::WIDE;
 const LANES: usize = 8;
 /// Relative coordinates beyond this go to the f64 fallback (f32 squares would overflow).
 const MAX_REL: f64 = 1e15;
+/// Values per copy of the sums' gathers.
+const COPY: usize = 4;
+/// Largest half extent (cells) of a grid whose points the sums copy from one f32 set
+/// relative to its centre: the error bounds are then at most about `50·5u·h`.
+const GLOBAL_HALF_CELLS: f64 = 48.0;
 /// Count refinements of the threshold per query.
 const REFINE: usize = 4;
 /// A threshold reached by at most this many more than k values is accepted.
@@ -52,6 +58,45 @@ pub(super) struct Block32 {
     /// Scratch of the compaction: one bit per lane, and the kept lanes.
     masks: Vec<u8>,
     idx: Vec<u32>,
+}
+
+/// Every sorted point of a grid in f32, relative to the centre of the grid's box: the
+/// sums' blocks copy their spans from here (no conversion per block). The f32 error bounds
+/// grow with a block's distance from the centre (see [`Block32::gather_coords`]), so this
+/// is only used for grids at most [`GLOBAL_HALF_CELLS`] cells from the centre; on an
+/// object-sized cloud the bounds stay well below a micrometre.
+#[derive(Debug, Default, Clone)]
+pub(super) struct Relative32 {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+    origin: Point3,
+    /// Whether the grid is small enough (in cells) to be copied from here.
+    usable: bool,
+}
+
+impl Relative32 {
+    /// Converts the sorted points of `grid`.
+    pub fn build(&mut self, grid: &Grid) {
+        for a in 0..3 {
+            self.origin[a] = grid.origin[a] + 0.5 * grid.dims[a] as f64 * grid.h;
+        }
+        let o = self.origin;
+        self.x.clear();
+        self.y.clear();
+        self.z.clear();
+        push_rel(&mut self.x, &grid.xs, o[0]);
+        push_rel(&mut self.y, &grid.ys, o[1]);
+        push_rel(&mut self.z, &grid.zs, o[2]);
+        // Room for the block copies' overshoot.
+        for v in [&mut self.x, &mut self.y, &mut self.z] {
+            v.extend([0.0; COPY]);
+        }
+        // Half the grid's extent, in cells: beyond it (a cloud with far outliers) the
+        // bounds would be too wide, and the blocks are converted cell by cell instead.
+        let half = 0.5 * (0..3).map(|a| grid.dims[a] as f64).fold(0.0, f64::max);
+        self.usable = half <= GLOBAL_HALF_CELLS;
+    }
 }
 
 /// Bound of `|d32 − d64|` for coordinates whose offsets from the block origin are at most
@@ -110,32 +155,83 @@ impl Block32 {
         self.d.resize(padded, 0.0);
         self.masks.resize(padded / LANES, 0);
         self.idx.resize(padded, 0);
-        self.set_bound(grid, reach);
+        self.set_bound(grid, reach, 0.0);
     }
 
-    /// Gathers the grid's sorted points `s0..e0` of every span, relative to the centre
-    /// of cell `c`, as [`Self::begin`], [`Self::push_span`] and [`Self::finish`] do but
-    /// without positions (for the k-nearest sums, which never ask which point is which).
+    /// Gathers the grid's sorted points `s0..e0` of every span in f32, for the k-nearest
+    /// sums, which never ask which point is which: copied from `rel` (relative to the
+    /// grid's centre) when it is usable, else converted relative to the centre of cell
+    /// `c`. Every span lies in cells at most `reach` cells from `c` along each axis.
     #[inline]
-    /// Every span lies in cells at most `reach` cells from `c` along each axis.
     pub fn gather_coords(
         &mut self,
         grid: &Grid,
+        rel: &Relative32,
         c: [i64; 3],
         spans: &[(usize, usize)],
         reach: i64,
     ) {
         self.generation = self.generation.wrapping_add(1);
-        for a in 0..3 {
-            self.origin[a] = grid.cell_lo(c[a], a) + 0.5 * grid.h;
-        }
         let total: usize = spans.iter().map(|&(s0, e0)| e0 - s0).sum();
         let padded = total.next_multiple_of(WIDE);
+        let centre: Point3 = std::array::from_fn(|a| grid.cell_lo(c[a], a) + 0.5 * grid.h);
+        if rel.usable {
+            self.origin = rel.origin;
+            self.copy_spans(rel, spans, padded);
+        } else {
+            self.origin = centre;
+            self.convert_spans(grid, spans, padded);
+        }
+        for v in [&mut self.x, &mut self.y, &mut self.z] {
+            // Padding: f32::MAX coordinates give an infinite distance.
+            v[total..].fill(f32::MAX);
+            v.truncate(padded);
+        }
+        self.pos.clear();
+        self.d.resize(padded, 0.0);
+        self.len = total;
+        // The block's points lie within (reach + 0.5) h of the centre of cell `c`.
+        let off = (0..3)
+            .map(|a| (centre[a] - self.origin[a]).abs())
+            .fold(0.0, f64::max);
+        self.set_bound(grid, reach, off);
+    }
+
+    /// Copies the spans from `rel`.
+    #[inline]
+    fn copy_spans(&mut self, rel: &Relative32, spans: &[(usize, usize)], padded: usize) {
+        // Spans are short (a few cells): copied in whole groups of four, each group
+        // overwriting the previous one's overshoot (`rel` and the block have room for
+        // it), rather than by a call to memcpy per span and axis.
+        for v in [&mut self.x, &mut self.y, &mut self.z] {
+            v.resize(padded + COPY, 0.0);
+        }
+        let mut at = 0;
+        for &(s0, e0) in spans {
+            let n = (e0 - s0).next_multiple_of(COPY);
+            let dst = self.x[at..at + n]
+                .chunks_exact_mut(COPY)
+                .zip(self.y[at..at + n].chunks_exact_mut(COPY))
+                .zip(self.z[at..at + n].chunks_exact_mut(COPY));
+            let src = rel.x[s0..s0 + n]
+                .chunks_exact(COPY)
+                .zip(rel.y[s0..s0 + n].chunks_exact(COPY))
+                .zip(rel.z[s0..s0 + n].chunks_exact(COPY));
+            for (((dx, dy), dz), ((sx, sy), sz)) in dst.zip(src) {
+                dx.copy_from_slice(sx);
+                dy.copy_from_slice(sy);
+                dz.copy_from_slice(sz);
+            }
+            at += e0 - s0;
+        }
+    }
+
+    /// Converts the spans relative to the block's origin.
+    #[inline]
+    fn convert_spans(&mut self, grid: &Grid, spans: &[(usize, usize)], padded: usize) {
         let o = self.origin;
         for v in [&mut self.x, &mut self.y, &mut self.z] {
             v.resize(padded, 0.0);
-            // Padding: f32::MAX coordinates give an infinite distance.
-            v[total..].fill(f32::MAX);
         }
         let (mut xs, mut ys, mut zs) = (&mut self.x[..], &mut self.y[..], &mut self.z[..]);
         for &(s0, e0) in spans {
@@ -150,20 +246,18 @@ impl Block32 {
             }
             (xs, ys, zs) = (xr, yr, zr);
         }
-        self.pos.clear();
-        self.d.resize(padded, 0.0);
-        self.len = total;
-        self.set_bound(grid, reach);
     }
 
-    /// Sets the error bounds for points at most `reach` cells from the origin's cell.
-    fn set_bound(&mut self, grid: &Grid, reach: i64) {
-        // Every point lies within (reach + 0.5) h of the origin along each axis, up to the
-        // rounding of its cell assignment (relative 2⁻⁵³ of the grid's extent, at most 2²⁰
-        // cells) and of the origin itself, which the last term covers many times over.
+    /// Sets the error bounds for points at most `reach` cells from the origin's cell,
+    /// whose centre is `off` (metres) from the origin along any axis.
+    fn set_bound(&mut self, grid: &Grid, reach: i64, off: f64) {
+        // Every point lies within off + (reach + 0.5) h of the origin along each axis, up
+        // to the rounding of its cell assignment (relative 2⁻⁵³ of the grid's extent, at
+        // most 2²⁰ cells) and of the origin itself, which the last term covers many times
+        // over.
         let extent = (0..3).map(|a| grid.dims[a] as f64).fold(0.0, f64::max) * grid.h;
         let mag = self.origin.iter().fold(0.0f64, |m, &v| m.max(v.abs()));
-        let l = (reach as f64 + 0.5) * grid.h * (1.0 + 1e-9)
+        let l = (off + (reach as f64 + 0.5) * grid.h) * (1.0 + 1e-9)
             + 64.0 * f64::EPSILON * (mag + extent + grid.h);
         if l.is_nan() || l > MAX_REL {
             self.len = 0;

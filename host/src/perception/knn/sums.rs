@@ -62,6 +62,7 @@ impl Knn {
         self.kth_at.clear();
         self.kth_at.resize(grid.len(), f64::INFINITY);
         self.deferred.clear();
+        self.rel.build(grid);
         let margin = BOUND_MARGIN * grid.h;
         let mut prev: Option<(Point3, f64)> = None;
         for cell in &grid.cells {
@@ -140,7 +141,7 @@ impl Knn {
     ) -> Option<(MeanDistance, f64)> {
         self.reach_spans(grid, q, c, 2, bound2);
         let b = &mut self.b32_wide;
-        b.gather_coords(grid, c, &self.far_spans, 2);
+        b.gather_coords(grid, &self.rel, c, &self.far_spans, 2);
         if b.len() < k {
             return None;
         }
@@ -178,7 +179,8 @@ impl Knn {
         if bound2.is_finite() {
             let t = Self::box_threshold(grid, bound2);
             let reach = self.cells_within(grid, c, t);
-            self.b32.gather_coords(grid, c, &self.far_spans, reach);
+            self.b32
+                .gather_coords(grid, &self.rel, c, &self.far_spans, reach);
             if self.b32.len() >= k
                 && let Some((sum, kth, gross)) =
                     Self::root_sum32(&mut self.b32, grid.h, q, k, bound2)
@@ -208,7 +210,7 @@ impl Knn {
     #[inline]
     fn gather32(&mut self, grid: &Grid, c: [i64; 3]) -> bool {
         self.b32
-            .gather_coords(grid, c, &self.spans[..self.n_spans], 1);
+            .gather_coords(grid, &self.rel, c, &self.spans[..self.n_spans], 1);
         self.b32.len() >= 1
     }
 
@@ -346,9 +348,10 @@ mod tests {
                 m.mean,
                 m.err
             );
-            // The bound is honest but not absurd: a few ulps of f32 at the block size.
+            // The bound is honest but not absurd: a few ulps of f32 at the block's offset
+            // from its origin (up to 50 cells).
             assert!(
-                m.err <= 1e-5 * (h + exact),
+                m.err <= 3e-5 * (h + exact),
                 "point {i} k {k} h {h}: bound {} mean {}",
                 m.err,
                 m.mean
