@@ -11,7 +11,10 @@
 //! proven bound. What that cannot prove either, clumps that counts cannot split and
 //! means too close to 0 to be told from 0 go through the exact search (error 0).
 //!
-//! Error bound. With `u = 2⁻²⁴`, offsets from the block origin bounded by `l` per axis
+//! Error bound. The block origin is the grid's centre when the blocks are copied from
+//! one f32 set (small grids), else the centre of the query's cell; either way `l` bounds
+//! every offset in the block, the block's own offset from the origin included. With
+//! `u = 2⁻²⁴`, offsets from the block origin bounded by `l` per axis
 //! (the f64 offset, then f32 rounding: within `u·l(1 + 2⁻²⁸)` of the exact offset), a
 //! difference of two coordinates is within `2ul′ + u·|δ|` of the exact difference
 //! (`l′ = l(1 + 2⁻²⁸)`), so the f32 vector is within `2√3·ul′ + u·s` of the exact one in
@@ -205,8 +208,8 @@ impl Knn {
         }
     }
 
-    /// Gathers the current 3×3×3 block (`spans`) in f32 relative to the centre of cell
-    /// `c`; false if f32 cannot represent it.
+    /// Gathers the current 3×3×3 block (`spans`) of cell `c` in f32 (see
+    /// [`Block32::gather_coords`]); false if f32 cannot represent it.
     #[inline]
     fn gather32(&mut self, grid: &Grid, c: [i64; 3]) -> bool {
         self.b32
