@@ -72,18 +72,28 @@ pub(super) struct Relative32 {
     origin: Point3,
     /// Whether the grid is small enough (in cells) to be copied from here.
     usable: bool,
+    /// Every point of the grid lies within this (metres) of `origin` along each axis.
+    half_m: f64,
 }
 
 impl Relative32 {
-    /// Converts the sorted points of `grid`.
+    /// Converts the sorted points of `grid`, if it is small enough to use them.
     pub fn build(&mut self, grid: &Grid) {
+        // Half the grid's extent, in cells: beyond it (a cloud with far outliers) the
+        // bounds would be too wide, and the blocks are converted cell by cell instead.
+        let half = 0.5 * (0..3).map(|a| grid.dims[a] as f64).fold(0.0, f64::max);
+        self.usable = half <= GLOBAL_HALF_CELLS;
+        self.half_m = half * grid.h;
+        self.x.clear();
+        self.y.clear();
+        self.z.clear();
+        if !self.usable {
+            return;
+        }
         for a in 0..3 {
             self.origin[a] = grid.origin[a] + 0.5 * grid.dims[a] as f64 * grid.h;
         }
         let o = self.origin;
-        self.x.clear();
-        self.y.clear();
-        self.z.clear();
         push_rel(&mut self.x, &grid.xs, o[0]);
         push_rel(&mut self.y, &grid.ys, o[1]);
         push_rel(&mut self.z, &grid.zs, o[2]);
@@ -91,10 +101,6 @@ impl Relative32 {
         for v in [&mut self.x, &mut self.y, &mut self.z] {
             v.extend([0.0; COPY]);
         }
-        // Half the grid's extent, in cells: beyond it (a cloud with far outliers) the
-        // bounds would be too wide, and the blocks are converted cell by cell instead.
-        let half = 0.5 * (0..3).map(|a| grid.dims[a] as f64).fold(0.0, f64::max);
-        self.usable = half <= GLOBAL_HALF_CELLS;
     }
 }
 
@@ -154,7 +160,7 @@ impl Block32 {
         self.d.resize(padded, 0.0);
         self.masks.resize(padded / LANES, 0);
         self.idx.resize(padded, 0);
-        self.set_bound(grid, reach, 0.0);
+        self.set_bound(grid, (reach as f64 + 0.5) * grid.h);
     }
 
     /// Gathers the grid's sorted points `s0..e0` of every span in f32, for the k-nearest
@@ -189,11 +195,18 @@ impl Block32 {
         self.pos.clear();
         self.d.resize(padded, 0.0);
         self.len = total;
-        // The block's points lie within (reach + 0.5) h of the centre of cell `c`.
-        let off = (0..3)
-            .map(|a| (centre[a] - self.origin[a]).abs())
-            .fold(0.0, f64::max);
-        self.set_bound(grid, reach, off);
+        // The block's points lie within (reach + 0.5) h of the centre of cell `c`, which
+        // is `off` from the origin; and the whole grid within its half extent of its centre.
+        let near = (reach as f64 + 0.5) * grid.h;
+        let within = if rel.usable {
+            let off = (0..3)
+                .map(|a| (centre[a] - self.origin[a]).abs())
+                .fold(0.0, f64::max);
+            (off + near).min(rel.half_m)
+        } else {
+            near
+        };
+        self.set_bound(grid, within);
     }
 
     /// Copies the spans from `rel`.
@@ -247,17 +260,15 @@ impl Block32 {
         }
     }
 
-    /// Sets the error bounds for points at most `reach` cells from the origin's cell,
-    /// whose centre is `off` (metres) from the origin along any axis.
-    fn set_bound(&mut self, grid: &Grid, reach: i64, off: f64) {
-        // Every point lies within off + (reach + 0.5) h of the origin along each axis, up
-        // to the rounding of its cell assignment (relative 2⁻⁵³ of the grid's extent, at
-        // most 2²⁰ cells) and of the origin itself, which the last term covers many times
-        // over.
+    /// Sets the error bounds for points within `within` (metres) of the origin along each
+    /// axis.
+    fn set_bound(&mut self, grid: &Grid, within: f64) {
+        // Up to the rounding of the points' cell assignment (relative 2⁻⁵³ of the grid's
+        // extent, at most 2²⁰ cells) and of the origin and `within` themselves, which the
+        // last term covers many times over.
         let extent = (0..3).map(|a| grid.dims[a] as f64).fold(0.0, f64::max) * grid.h;
         let mag = self.origin.iter().fold(0.0f64, |m, &v| m.max(v.abs()));
-        let l = (off + (reach as f64 + 0.5) * grid.h) * (1.0 + 1e-9)
-            + 64.0 * f64::EPSILON * (mag + extent + grid.h);
+        let l = within * (1.0 + 1e-9) + 64.0 * f64::EPSILON * (mag + extent + grid.h);
         if l.is_nan() || l > MAX_REL {
             self.len = 0;
         }
