@@ -12,11 +12,13 @@
 //! recomputed in f64 and, if more than k, selected exactly. The threshold comes from
 //! vectorised counts, starting from the previous query's k-th distance.
 
+mod run;
 mod sse;
 
 use super::Knn;
 use crate::perception::Point3;
 use crate::perception::grid::{Grid, dist2};
+pub(super) use run::RunBlock;
 use sse::WIDE;
 
 /// Lanes of the distance and count loops.
@@ -45,6 +47,8 @@ pub(super) struct Block32 {
     pos: Vec<u32>,
     /// Real (non-padding) points; 0 when the block cannot use f32.
     len: usize,
+    /// Start of the points the sums read (a cell's window of a [`RunBlock`]; else 0).
+    start: usize,
     origin: Point3,
     /// Bound of the f32 distance error (metres²).
     eps: f64,
@@ -77,6 +81,11 @@ pub(super) struct Relative32 {
 }
 
 impl Relative32 {
+    /// Whether the grid is small enough for its blocks to be copied from here.
+    pub fn usable(&self) -> bool {
+        self.usable
+    }
+
     /// Converts the sorted points of `grid`, if it is small enough to use them.
     pub fn build(&mut self, grid: &Grid) {
         // Half the grid's extent, in cells: beyond it (a cloud with far outliers) the
@@ -127,6 +136,7 @@ impl Block32 {
     /// Starts a block relative to the centre of cell `c`.
     pub fn begin(&mut self, grid: &Grid, c: [i64; 3]) {
         self.generation = self.generation.wrapping_add(1);
+        self.start = 0;
         self.x.clear();
         self.y.clear();
         self.z.clear();
@@ -177,6 +187,7 @@ impl Block32 {
         reach: i64,
     ) {
         self.generation = self.generation.wrapping_add(1);
+        self.start = 0;
         let total: usize = spans.iter().map(|&(s0, e0)| e0 - s0).sum();
         let padded = total.next_multiple_of(WIDE);
         let centre: Point3 = std::array::from_fn(|a| grid.cell_lo(c[a], a) + 0.5 * grid.h);

@@ -242,7 +242,7 @@ impl Knn {
         self.query32(grid, q, k, bound2.min(f64::from(t) * grid.h * grid.h))
     }
 
-    /// Collects in `far_spans` the cells whose box (bounded by the last
+    /// Collects in `far_spans` the points of the cells whose box (bounded by the last
     /// [`Self::bound_boxes`]) is within `t` (cell units²); returns how many cells from
     /// `c` they reach along any axis.
     pub(super) fn cells_within(&mut self, grid: &Grid, c: [i64; 3], t: f32) -> i64 {
@@ -250,8 +250,13 @@ impl Knn {
         let mut reach = 0i64;
         for (cell, &lb) in grid.cells.iter().zip(&self.boxes.lb) {
             if lb <= t {
-                self.far_spans
-                    .push((cell.start as usize, cell.end as usize));
+                // Cells next to each other in the grid's order are one span of points
+                // (fewer, longer copies).
+                let (s0, e0) = (cell.start as usize, cell.end as usize);
+                match self.far_spans.last_mut() {
+                    Some(last) if last.1 == s0 => last.1 = e0,
+                    _ => self.far_spans.push((s0, e0)),
+                }
                 for a in 0..3 {
                     reach = reach.max((cell.c[a] - c[a]).abs());
                 }

@@ -22,7 +22,7 @@ mod sums;
 
 use super::Point3;
 use super::grid::{Grid, dist2};
-use block32::{Block32, Relative32};
+use block32::{Block32, Relative32, RunBlock};
 use fallback::CellBoxes;
 pub(crate) use sums::MeanDistance;
 
@@ -61,6 +61,8 @@ pub(crate) struct Knn {
     b32: Block32,
     /// The f32 5×5×5 block of a sums query whose 3×3×3 block could not prove it.
     b32_wide: Block32,
+    /// The sums' blocks of a whole run of cells (small grids, see [`RunBlock`]).
+    run: RunBlock,
     /// The grid's points in f32, which the sums' blocks copy.
     rel: Relative32,
     boxes: CellBoxes,

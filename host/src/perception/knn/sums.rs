@@ -44,6 +44,11 @@ const SLOP: usize = 2;
 const SURPLUS: usize = 8;
 /// The first pass counts at these multiples of the previous k-th squared distance.
 const FIRST: [f32; 2] = [0.9, 1.25];
+/// The first pass of an isolated point counts at these multiples of its proven bound of
+/// the k-th squared distance, which exceeds it by about 5–20 % on the anchors (far
+/// outliers: often a small clump, then a whole surface at nearly one distance, which
+/// counts from 0 would approach slowly).
+const FIRST_ISOLATED: [f32; 2] = [0.85, 1.0];
 
 /// One point's mean k-nearest distance (metres) and a bound of its error (0: exact).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -68,11 +73,25 @@ impl Knn {
         self.rel.build(grid);
         let margin = BOUND_MARGIN * grid.h;
         let mut prev: Option<(Point3, f64)> = None;
-        for cell in &grid.cells {
+        // Small grids read every cell's block from its run's block (no copy per cell and
+        // no row look-ups per cell); the rows are then looked up only for the exact search.
+        let by_runs = self.rel.usable();
+        let mut run_end = 0;
+        for (ci, cell) in grid.cells.iter().enumerate() {
             let c = cell.c;
-            self.row_spans(grid, c);
             let block = block_bounds(grid, c, 1);
-            let mut f32_ok = self.block_len >= k && self.gather32(grid, c);
+            let mut spans_ready = !by_runs;
+            let mut f32_ok = if by_runs {
+                if ci >= run_end {
+                    run_end = run_end_of(grid, ci);
+                    self.run.gather(grid, &self.rel, ci, run_end);
+                }
+                self.block_len = self.run.select_cell(grid, &self.rel, c);
+                self.block_len >= k && self.run.block.len() >= k
+            } else {
+                self.row_spans(grid, c);
+                self.block_len >= k && self.gather32(grid, c)
+            };
             let mut gathered = self.b32.generation();
             for s in cell.start as usize..cell.end as usize {
                 let q = grid.point(s);
@@ -83,11 +102,16 @@ impl Knn {
                 let mut known2 = None;
                 if f32_ok {
                     let guess2 = prev.map_or(f64::INFINITY, |(_, kth)| kth * kth);
+                    let b = if by_runs {
+                        &mut self.run.block
+                    } else {
+                        &mut self.b32
+                    };
                     if let Some((sum, kth, gross)) =
-                        Self::root_sum32(&mut self.b32, grid.h, q, k, guess2)
+                        Self::root_sum32(b, grid.h, q, k, guess2, FIRST)
                     {
                         let (m, kth_up, proven) =
-                            Self::proven_mean(&self.b32, q, k, (sum, kth, gross), block, margin);
+                            Self::proven_mean(b, q, k, (sum, kth, gross), block, margin);
                         if proven {
                             out[o] = m;
                             self.kth_at[s] = kth_up;
@@ -105,6 +129,10 @@ impl Knn {
                     prev = Some((q, kth_up));
                     continue;
                 }
+                if !spans_ready {
+                    self.row_spans(grid, c);
+                    spans_ready = true;
+                }
                 let found = match known2 {
                     Some(b2) => self.fallback(grid, q, c, k, b2),
                     None => self.block_query(grid, q, c, block, k, prev),
@@ -117,8 +145,9 @@ impl Knn {
                 self.kth_at[s] = kth2.sqrt();
                 prev = Some((q, kth2.sqrt()));
                 // The exact search may have gathered another block into `b32` (an
-                // isolated-style search): then gather this cell's again.
-                if f32_ok && self.b32.generation() != gathered {
+                // isolated-style search): then gather this cell's again (a run's block
+                // is never replaced).
+                if f32_ok && !by_runs && self.b32.generation() != gathered {
                     f32_ok = self.gather32(grid, c);
                     gathered = self.b32.generation();
                 }
@@ -148,7 +177,7 @@ impl Knn {
         if b.len() < k {
             return None;
         }
-        let (sum, kth, gross) = Self::root_sum32(b, grid.h, q, k, bound2)?;
+        let (sum, kth, gross) = Self::root_sum32(b, grid.h, q, k, bound2, FIRST)?;
         let block = block_bounds(grid, c, 2);
         let margin = BOUND_MARGIN * grid.h;
         let (m, kth_up, proven) = Self::proven_mean(b, q, k, (sum, kth, gross), block, margin);
@@ -186,7 +215,7 @@ impl Knn {
                 .gather_coords(grid, &self.rel, c, &self.far_spans, reach);
             if self.b32.len() >= k
                 && let Some((sum, kth, gross)) =
-                    Self::root_sum32(&mut self.b32, grid.h, q, k, bound2)
+                    Self::root_sum32(&mut self.b32, grid.h, q, k, bound2, FIRST_ISOLATED)
                 && let m = Self::bounded_mean(&self.b32, k, sum, kth, gross)
                 && m.mean > m.err
             {
@@ -232,7 +261,8 @@ impl Knn {
     /// Sum of the f32 roots of the `k` smallest f32 squared distances from `q` to the
     /// gathered block (at least `k` points), an upper bound of the k-th f32 distance
     /// (metres), and the sum before the surplus was taken off (its f32 additions bound the
-    /// rounding error). `guess2` estimates the k-th squared distance (or is infinite).
+    /// rounding error). `guess2` estimates the k-th squared distance (or is infinite); the
+    /// first pass counts at the multiples `first` of it.
     #[inline]
     fn root_sum32(
         b: &mut Block32,
@@ -240,6 +270,7 @@ impl Knn {
         q: Point3,
         k: usize,
         guess2: f64,
+        first: [f32; 2],
     ) -> Option<(f64, f64, f64)> {
         debug_assert!(b.len() >= k, "the block holds at least k points");
         let q32 = b.relative(q);
@@ -250,7 +281,7 @@ impl Knn {
             h * h
         };
         let g = g.min(f64::from(f32::MAX)) as f32;
-        let ts = FIRST.map(|f| g * f);
+        let ts = first.map(|f| g * f);
         let cs = b.pass_counts(q32, ts);
         // Bracket: lo is reached by fewer than k values, hi by at least k. The padding
         // lies at an infinite distance, so f32::MAX is reached by every real point.
@@ -266,18 +297,22 @@ impl Knn {
             }
         }
         let want = k as f32 + 0.5;
-        for step in 0..REFINE {
+        // Weights of the two ends' count errors in the interpolation (Illinois): an end
+        // kept twice in a row has its weight halved, so that the next guess moves
+        // towards it geometrically.
+        let (mut w_lo, mut w_hi) = (1.0f32, 1.0f32);
+        let mut last_hi: Option<bool> = None;
+        for _ in 0..REFINE {
             if hi_c <= k + SLOP {
                 break;
             }
             // Counts grow about linearly with d² on a surface; where they do not (an
-            // isolated point: nothing, then a whole surface), interpolation can creep, so
-            // every other step bisects. Stop when the bracket cannot be split (ties).
-            let bisect = step % 2 == 1 && hi < f32::MAX;
-            let mut next = if bisect {
-                lo + 0.5 * (hi - lo)
-            } else if hi < f32::MAX {
-                lo + (hi - lo) * (want - lo_c as f32) / (hi_c - lo_c) as f32
+            // isolated point: a clump, then a whole surface at nearly one distance),
+            // plain interpolation creeps from the far end. Stop when the bracket cannot
+            // be split (ties).
+            let mut next = if hi < f32::MAX {
+                let (el, eh) = ((want - lo_c as f32) * w_lo, (hi_c as f32 - want) * w_hi);
+                lo + (hi - lo) * (el / (el + eh))
             } else {
                 lo.max(g) * (want / lo_c.max(1) as f32).max(4.0)
             };
@@ -292,6 +327,18 @@ impl Knn {
                 }
             }
             let c = b.count4(next);
+            let moved_hi = c >= k;
+            if last_hi == Some(moved_hi) {
+                // The other end was kept again.
+                if moved_hi {
+                    w_lo *= 0.5;
+                } else {
+                    w_hi *= 0.5;
+                }
+            } else {
+                (w_lo, w_hi) = (1.0, 1.0);
+            }
+            last_hi = Some(moved_hi);
             if c >= k {
                 (hi, hi_c) = (next, c);
             } else {
@@ -319,6 +366,19 @@ impl Knn {
         }
         Some((sum, f64::from(kth.sqrt()), gross))
     }
+}
+
+/// End (index into `grid.cells`) of the run of cells starting at `first`: the cells that
+/// follow it at consecutive x in the same (y, z) row.
+fn run_end_of(grid: &Grid, first: usize) -> usize {
+    let mut end = first + 1;
+    while let (Some(a), Some(b)) = (grid.cells.get(end - 1), grid.cells.get(end)) {
+        if b.c[0] != a.c[0] + 1 || b.c[1] != a.c[1] || b.c[2] != a.c[2] {
+            break;
+        }
+        end += 1;
+    }
+    end
 }
 
 #[cfg(test)]

@@ -25,11 +25,12 @@ impl Block32 {
         let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
         let ts = ts.map(Vec4::splat);
         let mut cs = [Vec4::ZERO; N];
-        let pts = self
-            .x
+        // From the window's start; `d` has the window's length.
+        let s = self.start;
+        let pts = self.x[s..]
             .chunks_exact(WIDE)
-            .zip(self.y.chunks_exact(WIDE))
-            .zip(self.z.chunks_exact(WIDE));
+            .zip(self.y[s..].chunks_exact(WIDE))
+            .zip(self.z[s..].chunks_exact(WIDE));
         for (((xs, ys), zs), ds) in pts.zip(self.d.chunks_exact_mut(WIDE)) {
             let d: [Vec4; 4] = std::array::from_fn(|j| {
                 let r = j * SSE..(j + 1) * SSE;

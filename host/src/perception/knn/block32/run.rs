@@ -1,0 +1,217 @@
+//! One f32 block for a whole run of cells, column by column, so that every cell's 3×3×3
+//! block is a contiguous window of it (the k-nearest sums of small grids).
+//!
+//! A run is a stretch of occupied cells `a..=b` along x in one (y, z) row (on the anchors
+//! about 3.7 cells). The nine rows around it are looked up once for the run, and their
+//! cells `a − 1 ..= b + 1` are copied from [`Relative32`] in column order: for each x, the
+//! cells of the nine rows at that x. Columns `x − 1 ..= x + 1` are then cell x's block,
+//! without a copy per cell (each point is copied for 9 runs at most instead of 27 cells, and
+//! the rows are looked up once a run instead of once a cell).
+//!
+//! ```text
+//!   run block:  | col a−1 | col a | col a+1 | col a+2 | ... | col b+1 | f32::MAX × 16 |
+//!   cell a:     [ col a−1 ... col a+1 ]+tail
+//!   cell a+1:             [ col a ... col a+2 ]+tail
+//! ```
+//!
+//! The window is read in whole steps of [`WIDE`] values, so its last step runs into the next
+//! column (real points one cell further along x, or the padding after the run). Those points
+//! are extra candidates, never missing ones: the window holds the whole 3×3×3 block, and a
+//! query's answer is only accepted when its k-th distance is proven inside that block
+//! (then every nearer point is in the window too). The error bound covers them: they lie
+//! within 2.5 cells of the cell's centre along each axis.
+
+use super::{Block32, COPY, Relative32, WIDE};
+use crate::perception::Point3;
+use crate::perception::grid::Grid;
+
+/// Rows (y, z) around a run: 3 × 3.
+const ROWS: usize = 9;
+
+/// The column-major block of one run of cells, and the window of its current cell.
+#[derive(Debug, Default, Clone)]
+pub(in crate::perception::knn) struct RunBlock {
+    /// The block the sums read; its window is the current cell's.
+    pub block: Block32,
+    /// Start of column `x_first + i` at `cols[i]`; the last entry is the end.
+    cols: Vec<u32>,
+    /// x of the first column (the run's first cell minus 1).
+    x_first: i64,
+    /// Real points in the run block.
+    total: usize,
+}
+
+impl RunBlock {
+    /// Gathers the run of cells `grid.cells[first..end]` (consecutive x, one row), from
+    /// `rel` (which must be usable).
+    pub fn gather(&mut self, grid: &Grid, rel: &Relative32, first: usize, end: usize) {
+        let (c0, x_last) = (grid.cells[first].c, grid.cells[end - 1].c[0] + 1);
+        self.x_first = c0[0] - 1;
+        // Cell ranges (indices into `grid.cells`) of the nine rows within the columns.
+        let mut rows = [(0usize, 0usize); ROWS];
+        let mut n_rows = 0;
+        let mut total = 0;
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                if let Some((i0, i1)) = grid.row_cells(self.x_first, x_last, c0[1] + dy, c0[2] + dz)
+                {
+                    rows[n_rows] = (i0, i1);
+                    n_rows += 1;
+                    total += (grid.cells[i1 - 1].end - grid.cells[i0].start) as usize;
+                }
+            }
+        }
+        let b = &mut self.block;
+        b.generation = b.generation.wrapping_add(1);
+        b.origin = rel.origin;
+        b.pos.clear();
+        // Room for the copies' overshoot (groups of COPY) and the padding after the run.
+        for v in [&mut b.x, &mut b.y, &mut b.z] {
+            v.resize(total + WIDE + COPY, 0.0);
+        }
+        self.cols.clear();
+        let mut at = 0usize;
+        for x in self.x_first..=x_last {
+            self.cols.push(at as u32);
+            for (i, i_end) in &mut rows[..n_rows] {
+                if *i < *i_end && grid.cells[*i].c[0] == x {
+                    let cell = grid.cells[*i];
+                    let (s0, e0) = (cell.start as usize, cell.end as usize);
+                    copy_groups(b, rel, s0, e0 - s0, at);
+                    at += e0 - s0;
+                    *i += 1;
+                }
+            }
+        }
+        self.cols.push(at as u32);
+        self.total = at;
+        for v in [&mut b.x, &mut b.y, &mut b.z] {
+            // Padding: f32::MAX coordinates give an infinite distance.
+            v[at..].fill(f32::MAX);
+        }
+    }
+
+    /// Makes the window of cell `c` (a cell of the gathered run) current and returns the
+    /// number of points of its 3×3×3 block.
+    pub fn select_cell(&mut self, grid: &Grid, rel: &Relative32, c: [i64; 3]) -> usize {
+        let j = (c[0] - 1 - self.x_first) as usize;
+        let (s, e) = (self.cols[j] as usize, self.cols[j + 3] as usize);
+        let padded = (e - s).next_multiple_of(WIDE);
+        let b = &mut self.block;
+        b.start = s;
+        b.d.resize(padded, 0.0);
+        b.len = (s + padded).min(self.total) - s;
+        // Every point of the window lies within 2.5 cells of the cell's centre along each
+        // axis (the last step may reach into column x + 2), and within the grid's half
+        // extent of its centre.
+        let centre: Point3 = std::array::from_fn(|a| grid.cell_lo(c[a], a) + 0.5 * grid.h);
+        let off = (0..3)
+            .map(|a| (centre[a] - b.origin[a]).abs())
+            .fold(0.0, f64::max);
+        b.set_bound(grid, (off + 2.5 * grid.h).min(rel.half_m));
+        e - s
+    }
+}
+
+/// Copies `n` sorted points from `s0` in `rel` to `at` in the block, in whole groups of
+/// [`COPY`] (the overshoot is overwritten by the next copy or the padding).
+#[inline]
+fn copy_groups(b: &mut Block32, rel: &Relative32, s0: usize, n: usize, at: usize) {
+    let n = n.next_multiple_of(COPY);
+    let dst = b.x[at..at + n]
+        .chunks_exact_mut(COPY)
+        .zip(b.y[at..at + n].chunks_exact_mut(COPY))
+        .zip(b.z[at..at + n].chunks_exact_mut(COPY));
+    let src = rel.x[s0..s0 + n]
+        .chunks_exact(COPY)
+        .zip(rel.y[s0..s0 + n].chunks_exact(COPY))
+        .zip(rel.z[s0..s0 + n].chunks_exact(COPY));
+    for (((dx, dy), dz), ((sx, sy), sz)) in dst.zip(src) {
+        dx.copy_from_slice(sx);
+        dy.copy_from_slice(sy);
+        dz.copy_from_slice(sz);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::perception::knn::Knn;
+
+    fn sorted_triples(x: &[f32], y: &[f32], z: &[f32]) -> Vec<[u32; 3]> {
+        let mut v: Vec<[u32; 3]> = x
+            .iter()
+            .zip(y)
+            .zip(z)
+            .map(|((a, b), c)| [a.to_bits(), b.to_bits(), c.to_bits()])
+            .collect();
+        v.sort_unstable();
+        v
+    }
+
+    #[test]
+    fn every_cell_window_holds_exactly_its_block_then_farther_points_or_padding() {
+        let mut r = crate::rng::Rng::seed_from_u64(11);
+        // A noisy sphere shell (runs of several cells) and a few scattered points.
+        let mut pts: Vec<Point3> = (0..3000)
+            .map(|_| {
+                let v = [r.normal(), r.normal(), r.normal()];
+                let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-9);
+                std::array::from_fn(|a| 0.4 + 0.05 * v[a] / n + 0.001 * r.normal())
+            })
+            .collect();
+        pts.extend((0..20).map(|_| [0.35 + 0.1 * r.next_f64(), 0.4, 0.45]));
+        let mut grid = Grid::default();
+        grid.build(&pts, 0.008).unwrap();
+        let mut rel = Relative32::default();
+        rel.build(&grid);
+        assert!(rel.usable(), "a 10 cm cloud in 8 mm cells is small");
+        let (mut knn, mut run) = (Knn::default(), RunBlock::default());
+        let (mut runs, mut first) = (0, 0);
+        while first < grid.cells.len() {
+            let mut end = first + 1;
+            while end < grid.cells.len() && {
+                let (a, b) = (grid.cells[end - 1].c, grid.cells[end].c);
+                b[0] == a[0] + 1 && b[1] == a[1] && b[2] == a[2]
+            } {
+                end += 1;
+            }
+            run.gather(&grid, &rel, first, end);
+            runs += 1;
+            for ci in first..end {
+                let c = grid.cells[ci].c;
+                let n = run.select_cell(&grid, &rel, c);
+                knn.row_spans(&grid, c);
+                assert_eq!(n, knn.block_len, "cell {c:?}: the 3×3×3 block's size");
+                let b = &run.block;
+                let (s, padded) = (b.start, b.d.len());
+                assert_eq!(padded % WIDE, 0);
+                let (mut ex, mut ey, mut ez) = (vec![], vec![], vec![]);
+                for &(s0, e0) in &knn.spans[..knn.n_spans] {
+                    ex.extend_from_slice(&rel.x[s0..e0]);
+                    ey.extend_from_slice(&rel.y[s0..e0]);
+                    ez.extend_from_slice(&rel.z[s0..e0]);
+                }
+                assert_eq!(
+                    sorted_triples(&b.x[s..s + n], &b.y[s..s + n], &b.z[s..s + n]),
+                    sorted_triples(&ex, &ey, &ez),
+                    "cell {c:?}: the window starts with exactly its block"
+                );
+                // The rest of the window: real points (counted in `len`) then padding.
+                let real = (s..s + padded).filter(|&i| b.x[i] != f32::MAX).count();
+                assert_eq!(real, b.len(), "cell {c:?}: real points of the window");
+                assert!((s + n..s + padded).all(|i| b.x[i] == f32::MAX || i < s + b.len()));
+                // Every real point is within the error bound's half extent of the origin
+                // (which bounds the exact offsets; the f32 ones are rounded).
+                let l = b.half_extent() * (1.0 + 1e-6);
+                for i in s..s + b.len() {
+                    for v in [b.x[i], b.y[i], b.z[i]] {
+                        assert!(f64::from(v).abs() <= l, "cell {c:?}: {v} beyond {l}");
+                    }
+                }
+            }
+            first = end;
+        }
+        assert!(runs < grid.cells.len(), "some runs have several cells");
+    }
+}
