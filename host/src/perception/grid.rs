@@ -83,6 +83,70 @@ impl Grid {
     ///
     /// Errors on a non-finite point or a non-positive / non-finite `h`.
     pub fn build(&mut self, points: &[Point3], h: f64) -> Result<(), FilterError> {
+        self.set_frame(points, h)?;
+        let n = points.len();
+        let [nx, ny, _] = self.dims;
+
+        // Dense cell numbers, refined by the Morton index of a 4×4×4 sub-cell (so that
+        // consecutive points of a cell are close, which helps the kNN search's guesses),
+        // then a stable radix sort of the point indices by them.
+        self.keys.clear();
+        self.keys.reserve(n);
+        for p in points {
+            let (c, sub) = self.cell_and_sub(*p);
+            let cell = ((c[2] * ny + c[1]) * nx + c[0]) as u64;
+            self.keys.push((cell << SUB_BITS) | sub);
+        }
+        let bits = self.cell_bits() + SUB_BITS;
+        radix_sort(&self.keys, bits.max(1), &mut self.perm, &mut self.radix);
+        self.cut_cells(points);
+        self.build_rows();
+        Ok(())
+    }
+
+    /// `Σ m(m − 1)` over the cells (side at least `h`, as [`Grid::build`] would make them)
+    /// of `points`, where `m` is a cell's number of points: the occupancy the kNN cell size
+    /// is estimated from. Only the cell numbers are sorted (no coordinates, no rows); the
+    /// grid is left empty.
+    pub fn occupancy_pairs(&mut self, points: &[Point3], h: f64) -> Result<f64, FilterError> {
+        self.set_frame(points, h)?;
+        let [nx, ny, _] = self.dims;
+        self.keys.clear();
+        for p in points {
+            let c = self.cell_of(*p);
+            self.keys.push(((c[2] * ny + c[1]) * nx + c[0]) as u64);
+        }
+        let bits = self.cell_bits();
+        radix_sort(&self.keys, bits.max(1), &mut self.perm, &mut self.radix);
+        let (mut pairs, mut run, mut prev) = (0.0, 0.0f64, None);
+        for &i in &self.perm {
+            let key = self.keys[i as usize];
+            if prev != Some(key) {
+                pairs += run * (run - 1.0);
+                run = 0.0;
+                prev = Some(key);
+            }
+            run += 1.0;
+        }
+        pairs += run * (run - 1.0);
+        for v in [&mut self.xs, &mut self.ys, &mut self.zs] {
+            v.clear();
+        }
+        self.pts.clear();
+        self.orig.clear();
+        self.cells.clear();
+        self.build_rows();
+        Ok(pairs)
+    }
+
+    /// Bits of the dense cell numbers.
+    fn cell_bits(&self) -> u32 {
+        let total = (self.dims[0] as u128) * (self.dims[1] as u128) * (self.dims[2] as u128);
+        128 - (total.saturating_sub(1)).leading_zeros()
+    }
+
+    /// Origin, cell size and dimensions for `points` with cells of (at least) `h` metres.
+    fn set_frame(&mut self, points: &[Point3], h: f64) -> Result<(), FilterError> {
         if !(h.is_finite() && h > 0.0) {
             return Err(FilterError::InvalidParameter {
                 name: "grid cell size (m)",
@@ -106,23 +170,13 @@ impl Grid {
         for a in 0..3 {
             self.dims[a] = ((hi[a] - lo[a]) * self.inv_h) as i64 + 1;
         }
+        Ok(())
+    }
+
+    /// Gathers the sorted coordinates (in `perm` order) and cuts the cells.
+    fn cut_cells(&mut self, points: &[Point3]) {
+        let n = points.len();
         let [nx, ny, _] = self.dims;
-
-        // Dense cell numbers, refined by the Morton index of a 4×4×4 sub-cell (so that
-        // consecutive points of a cell are close, which helps the kNN search's guesses),
-        // then a stable radix sort of the point indices by them.
-        self.keys.clear();
-        self.keys.reserve(n);
-        for p in points {
-            let (c, sub) = self.cell_and_sub(*p);
-            let cell = ((c[2] * ny + c[1]) * nx + c[0]) as u64;
-            self.keys.push((cell << SUB_BITS) | sub);
-        }
-        let total = (self.dims[0] as u128) * (self.dims[1] as u128) * (self.dims[2] as u128);
-        let bits = 128 - (total.saturating_sub(1)).leading_zeros() + SUB_BITS;
-        radix_sort(&self.keys, bits.max(1), &mut self.perm, &mut self.radix);
-
-        // Gather the sorted coordinates and cut the cells.
         self.xs.clear();
         self.ys.clear();
         self.zs.clear();
@@ -155,8 +209,6 @@ impl Grid {
         if let Some(last) = self.cells.last_mut() {
             last.end = n as u32;
         }
-        self.build_rows();
-        Ok(())
     }
 
     fn build_rows(&mut self) {
@@ -471,6 +523,27 @@ mod tests {
         (0..500)
             .map(|_| [r.next_f64(), r.next_f64() * 0.5, r.next_f64() * 0.2 - 1.0])
             .collect()
+    }
+
+    #[test]
+    fn occupancy_pairs_count_the_built_cells_and_leave_the_grid_empty() {
+        let mut pts = cloud();
+        pts.extend([[0.5, 0.25, -0.9]; 7]);
+        let (mut built, mut probe) = (Grid::default(), Grid::default());
+        for h in [0.01, 0.07, 0.3, 5.0] {
+            built.build(&pts, h).unwrap();
+            let want: f64 = built
+                .cells
+                .iter()
+                .map(|c| f64::from(c.end - c.start) * f64::from(c.end - c.start - 1))
+                .sum();
+            assert_eq!(probe.occupancy_pairs(&pts, h).unwrap(), want, "h {h}");
+            assert_eq!(probe.len(), 0);
+            assert!(probe.cells.is_empty());
+            assert_eq!(probe.row_span(0, 3, 0, 0), None);
+        }
+        assert!(probe.occupancy_pairs(&[[f64::NAN, 0.0, 0.0]], 0.1).is_err());
+        assert!(probe.occupancy_pairs(&pts, 0.0).is_err());
     }
 
     #[test]

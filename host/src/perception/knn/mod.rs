@@ -91,20 +91,15 @@ pub(crate) fn knn_cell_size(points: &[Point3], k: usize, probe: &mut Grid) -> f6
     };
     let vol: f64 = (0..3).map(|a| (hi[a] - lo[a]).max(1e-9)).product();
     let h0 = (0.5 * (vol / n.max(1) as f64).cbrt()).max(1e-9);
-    let sample: Vec<Point3> = points.iter().step_by(STRIDE).copied().collect();
-    if n < 64 || probe.build(&sample, h0).is_err() {
+    if n < 64 {
         return h0;
     }
+    let sample: Vec<Point3> = points.iter().step_by(STRIDE).copied().collect();
     // Unbiased estimate of the full cloud's point-weighted occupancy sum(c^2)/n from the
     // subsample's counts: E[c_s (c_s - 1)] = p^2 c (c - 1) with p = 1/STRIDE.
-    let pairs: f64 = probe
-        .cells
-        .iter()
-        .map(|c| {
-            let m = f64::from(c.end - c.start);
-            m * (m - 1.0)
-        })
-        .sum();
+    let Ok(pairs) = probe.occupancy_pairs(&sample, h0) else {
+        return h0;
+    };
     let p = sample.len() as f64 / n as f64;
     let w = 1.0 + pairs / (p * p * n as f64);
     let target = (k as f64 * KNN_OCCUPANCY).max(1.0);

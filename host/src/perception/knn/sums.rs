@@ -1,10 +1,12 @@
 //! Mean distance of every point to its k nearest, for the statistical filter alone: in
-//! f32 on the cell's gathered block, with a proven error bound per point.
+//! f32 on the cell's gathered block (on small grids a window of its run's block, see
+//! [`super::block32::RunBlock`]), with a proven error bound per point.
 //!
 //! The statistical filter only needs each point's mean k-nearest distance, not which
 //! points are the neighbours. So the query never compacts its candidates: the f32 squared
 //! distances to the block (see [`super::block32`]) are computed once, vectorised counts
-//! move a threshold until exactly k values (or a few more) are at most it, and one masked
+//! move a threshold (interpolated, Illinois-weighted when one end stays) until exactly k
+//! values (or a few more) are at most it, and one masked
 //! pass sums their f32 square roots (in f64). Surplus values at the threshold are taken
 //! off by value. A query whose 3×3×3 block cannot prove its answer is summed over its
 //! 5×5×5 block; isolated points (fewer than k in their block) over the cells within a
