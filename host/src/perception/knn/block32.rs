@@ -28,6 +28,8 @@ const LANES: usize = 8;
 const MAX_REL: f64 = 1e15;
 /// Values per copy of the sums' gathers.
 const COPY: usize = 4;
+/// A run block copies a cell of up to this many points in one fixed-size step.
+const CELL_COPY: usize = 16;
 /// Largest half extent (cells) of a grid whose points the sums copy from one f32 set
 /// relative to its centre: the error bounds are then at most about `50·5u·h`.
 const GLOBAL_HALF_CELLS: f64 = 48.0;
@@ -107,9 +109,10 @@ impl Relative32 {
         push_rel(&mut self.x, &grid.xs, o[0]);
         push_rel(&mut self.y, &grid.ys, o[1]);
         push_rel(&mut self.z, &grid.zs, o[2]);
-        // Room for the block copies' overshoot.
+        // Room for the block copies' overshoot (a run block copies cells in one step of
+        // `CELL_COPY`).
         for v in [&mut self.x, &mut self.y, &mut self.z] {
-            v.extend([0.0; COPY]);
+            v.extend([0.0; CELL_COPY]);
         }
     }
 }

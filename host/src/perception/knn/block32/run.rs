@@ -21,7 +21,7 @@
 //! (then every nearer point is in the window too). The error bound covers them: they lie
 //! within 2.5 cells of the cell's centre along each axis.
 
-use super::{Block32, COPY, Relative32, WIDE};
+use super::{Block32, CELL_COPY, COPY, Relative32, WIDE};
 use crate::perception::Point3;
 use crate::perception::grid::Grid;
 
@@ -65,9 +65,9 @@ impl RunBlock {
         b.generation = b.generation.wrapping_add(1);
         b.origin = rel.origin;
         b.pos.clear();
-        // Room for the copies' overshoot (groups of COPY) and the padding after the run.
+        // Room for the copies' overshoot and the padding after the run.
         for v in [&mut b.x, &mut b.y, &mut b.z] {
-            v.resize(total + WIDE + COPY, 0.0);
+            v.resize(total + WIDE + CELL_COPY, 0.0);
         }
         self.cols.clear();
         let mut at = 0usize;
@@ -113,10 +113,19 @@ impl RunBlock {
     }
 }
 
-/// Copies `n` sorted points from `s0` in `rel` to `at` in the block, in whole groups of
-/// [`COPY`] (the overshoot is overwritten by the next copy or the padding).
+/// Copies `n` sorted points from `s0` in `rel` to `at` in the block: one fixed step of
+/// [`CELL_COPY`] values for most cells (a loop's exit would mispredict on their varying
+/// sizes), else whole groups of [`COPY`]. The overshoot is overwritten by the next copy or
+/// the padding.
 #[inline]
 fn copy_groups(b: &mut Block32, rel: &Relative32, s0: usize, n: usize, at: usize) {
+    if n <= CELL_COPY {
+        let r = s0..s0 + CELL_COPY;
+        b.x[at..at + CELL_COPY].copy_from_slice(&rel.x[r.clone()]);
+        b.y[at..at + CELL_COPY].copy_from_slice(&rel.y[r.clone()]);
+        b.z[at..at + CELL_COPY].copy_from_slice(&rel.z[r]);
+        return;
+    }
     let n = n.next_multiple_of(COPY);
     let dst = b.x[at..at + n]
         .chunks_exact_mut(COPY)
