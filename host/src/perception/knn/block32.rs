@@ -227,29 +227,43 @@ impl Block32 {
     /// Copies the spans from `rel`.
     #[inline]
     fn copy_spans(&mut self, rel: &Relative32, spans: &[(usize, usize)], padded: usize) {
-        // Spans are short (a few cells): copied in whole groups of four, each group
-        // overwriting the previous one's overshoot (`rel` and the block have room for
-        // it), rather than by a call to memcpy per span and axis.
         for v in [&mut self.x, &mut self.y, &mut self.z] {
-            v.resize(padded + COPY, 0.0);
+            v.resize(padded + CELL_COPY, 0.0);
         }
         let mut at = 0;
         for &(s0, e0) in spans {
-            let n = (e0 - s0).next_multiple_of(COPY);
-            let dst = self.x[at..at + n]
-                .chunks_exact_mut(COPY)
-                .zip(self.y[at..at + n].chunks_exact_mut(COPY))
-                .zip(self.z[at..at + n].chunks_exact_mut(COPY));
-            let src = rel.x[s0..s0 + n]
-                .chunks_exact(COPY)
-                .zip(rel.y[s0..s0 + n].chunks_exact(COPY))
-                .zip(rel.z[s0..s0 + n].chunks_exact(COPY));
-            for (((dx, dy), dz), ((sx, sy), sz)) in dst.zip(src) {
-                dx.copy_from_slice(sx);
-                dy.copy_from_slice(sy);
-                dz.copy_from_slice(sz);
-            }
+            self.copy_from(rel, s0, e0 - s0, at);
             at += e0 - s0;
+        }
+    }
+
+    /// Copies `n` sorted points from `s0` in `rel` to `at`. Spans are short (a few cells):
+    /// up to [`CELL_COPY`] points are copied in one fixed step (a loop's exit would
+    /// mispredict on their varying sizes), longer ones in whole groups of [`COPY`], rather
+    /// than by a call to memcpy per span and axis. The overshoot (`rel` and the block have
+    /// room for it) is overwritten by the next copy or the padding.
+    #[inline]
+    fn copy_from(&mut self, rel: &Relative32, s0: usize, n: usize, at: usize) {
+        if n <= CELL_COPY {
+            let r = s0..s0 + CELL_COPY;
+            self.x[at..at + CELL_COPY].copy_from_slice(&rel.x[r.clone()]);
+            self.y[at..at + CELL_COPY].copy_from_slice(&rel.y[r.clone()]);
+            self.z[at..at + CELL_COPY].copy_from_slice(&rel.z[r]);
+            return;
+        }
+        let n = n.next_multiple_of(COPY);
+        let dst = self.x[at..at + n]
+            .chunks_exact_mut(COPY)
+            .zip(self.y[at..at + n].chunks_exact_mut(COPY))
+            .zip(self.z[at..at + n].chunks_exact_mut(COPY));
+        let src = rel.x[s0..s0 + n]
+            .chunks_exact(COPY)
+            .zip(rel.y[s0..s0 + n].chunks_exact(COPY))
+            .zip(rel.z[s0..s0 + n].chunks_exact(COPY));
+        for (((dx, dy), dz), ((sx, sy), sz)) in dst.zip(src) {
+            dx.copy_from_slice(sx);
+            dy.copy_from_slice(sy);
+            dz.copy_from_slice(sz);
         }
     }
 

@@ -21,7 +21,7 @@
 //! (then every nearer point is in the window too). The error bound covers them: they lie
 //! within 2.5 cells of the cell's centre along each axis.
 
-use super::{Block32, CELL_COPY, COPY, Relative32, WIDE};
+use super::{Block32, CELL_COPY, Relative32, WIDE};
 use crate::perception::Point3;
 use crate::perception::grid::Grid;
 
@@ -77,7 +77,7 @@ impl RunBlock {
                 if *i < *i_end && grid.cells[*i].c[0] == x {
                     let cell = grid.cells[*i];
                     let (s0, e0) = (cell.start as usize, cell.end as usize);
-                    copy_groups(b, rel, s0, e0 - s0, at);
+                    b.copy_from(rel, s0, e0 - s0, at);
                     at += e0 - s0;
                     *i += 1;
                 }
@@ -110,35 +110,6 @@ impl RunBlock {
             .fold(0.0, f64::max);
         b.set_bound(grid, (off + 2.5 * grid.h).min(rel.half_m));
         e - s
-    }
-}
-
-/// Copies `n` sorted points from `s0` in `rel` to `at` in the block: one fixed step of
-/// [`CELL_COPY`] values for most cells (a loop's exit would mispredict on their varying
-/// sizes), else whole groups of [`COPY`]. The overshoot is overwritten by the next copy or
-/// the padding.
-#[inline]
-fn copy_groups(b: &mut Block32, rel: &Relative32, s0: usize, n: usize, at: usize) {
-    if n <= CELL_COPY {
-        let r = s0..s0 + CELL_COPY;
-        b.x[at..at + CELL_COPY].copy_from_slice(&rel.x[r.clone()]);
-        b.y[at..at + CELL_COPY].copy_from_slice(&rel.y[r.clone()]);
-        b.z[at..at + CELL_COPY].copy_from_slice(&rel.z[r]);
-        return;
-    }
-    let n = n.next_multiple_of(COPY);
-    let dst = b.x[at..at + n]
-        .chunks_exact_mut(COPY)
-        .zip(b.y[at..at + n].chunks_exact_mut(COPY))
-        .zip(b.z[at..at + n].chunks_exact_mut(COPY));
-    let src = rel.x[s0..s0 + n]
-        .chunks_exact(COPY)
-        .zip(rel.y[s0..s0 + n].chunks_exact(COPY))
-        .zip(rel.z[s0..s0 + n].chunks_exact(COPY));
-    for (((dx, dy), dz), ((sx, sy), sz)) in dst.zip(src) {
-        dx.copy_from_slice(sx);
-        dy.copy_from_slice(sy);
-        dz.copy_from_slice(sz);
     }
 }
 
