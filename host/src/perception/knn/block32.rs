@@ -26,7 +26,7 @@ use sse::WIDE;
 const LANES: usize = 8;
 /// Relative coordinates beyond this go to the f64 fallback (f32 squares would overflow).
 const MAX_REL: f64 = 1e15;
-/// Values per copy of the sums' gathers.
+/// Values per copy of the sums' gathers of spans longer than [`CELL_COPY`].
 const COPY: usize = 4;
 /// A run block copies a cell of up to this many points in one fixed-size step.
 const CELL_COPY: usize = 16;
@@ -333,6 +333,8 @@ impl Block32 {
     /// Computes the f32 distances to `q` (relative) and counts those at most `t`.
     #[inline]
     pub fn pass(&mut self, q: [f32; 3], t: f32) -> usize {
+        // The exact path's blocks start at 0 (only a run block's window does not).
+        debug_assert_eq!(self.start, 0);
         let mut cnt = [0u32; LANES];
         let pts = self
             .x

@@ -5,8 +5,9 @@
 //! about 3.7 cells). The nine rows around it are looked up once for the run, and their
 //! cells `a − 1 ..= b + 1` are copied from [`Relative32`] in column order: for each x, the
 //! cells of the nine rows at that x. Columns `x − 1 ..= x + 1` are then cell x's block,
-//! without a copy per cell (each point is copied for 9 runs at most instead of 27 cells, and
-//! the rows are looked up once a run instead of once a cell).
+//! without a copy per cell (a point is copied once for each run whose columns and rows
+//! cover it, instead of once for each of the 27 cells around it, and the rows are looked up
+//! once a run instead of once a cell).
 //!
 //! ```text
 //!   run block:  | col a−1 | col a | col a+1 | col a+2 | ... | col b+1 | f32::MAX × 16 |
@@ -14,12 +15,12 @@
 //!   cell a+1:             [ col a ... col a+2 ]+tail
 //! ```
 //!
-//! The window is read in whole steps of [`WIDE`] values, so its last step runs into the next
-//! column (real points one cell further along x, or the padding after the run). Those points
-//! are extra candidates, never missing ones: the window holds the whole 3×3×3 block, and a
-//! query's answer is only accepted when its k-th distance is proven inside that block
-//! (then every nearer point is in the window too). The error bound covers them: they lie
-//! within 2.5 cells of the cell's centre along each axis.
+//! The window is read in whole steps of [`WIDE`] values, so its last step runs on past the
+//! block (real points of the following columns, several when they hold few points, or the
+//! padding after the run). Those points are extra candidates, never missing ones: the
+//! window holds the whole 3×3×3 block, and a query's answer is only accepted when its k-th
+//! distance is proven inside that block (then every nearer point is in the window too).
+//! The error bound covers them: it is taken out to the last column the window reaches.
 
 use super::{Block32, CELL_COPY, Relative32, WIDE};
 use crate::perception::Point3;
@@ -100,15 +101,24 @@ impl RunBlock {
         let b = &mut self.block;
         b.start = s;
         b.d.resize(padded, 0.0);
-        b.len = (s + padded).min(self.total) - s;
-        // Every point of the window lies within 2.5 cells of the cell's centre along each
-        // axis (the last step may reach into column x + 2), and within the grid's half
-        // extent of its centre.
+        let end = (s + padded).min(self.total);
+        b.len = end - s;
+        // The last column the window reaches: its tail runs on past column x + 1, through
+        // as many columns as hold fewer points than the tail (`cols[i + 1]` is the end of
+        // column i, and the last entry is `total`, so this stops).
+        let mut last = j + 2;
+        while (self.cols[last + 1] as usize) < end {
+            last += 1;
+        }
+        let reach = (self.x_first + last as i64 - c[0]).max(1) as f64;
+        // Every point of the window lies within `reach + 0.5` cells of the cell's centre
+        // along each axis (1.5 along y and z), and within the grid's half extent of its
+        // centre.
         let centre: Point3 = std::array::from_fn(|a| grid.cell_lo(c[a], a) + 0.5 * grid.h);
         let off = (0..3)
             .map(|a| (centre[a] - b.origin[a]).abs())
             .fold(0.0, f64::max);
-        b.set_bound(grid, (off + 2.5 * grid.h).min(rel.half_m));
+        b.set_bound(grid, (off + (reach + 0.5) * grid.h).min(rel.half_m));
         e - s
     }
 }
@@ -141,11 +151,35 @@ mod tests {
             })
             .collect();
         pts.extend((0..20).map(|_| [0.35 + 0.1 * r.next_f64(), 0.4, 0.45]));
+        let runs = check_windows(&pts, 0.008);
+        assert!(runs.0 < runs.1, "some runs have several cells");
+    }
+
+    #[test]
+    fn a_window_tail_through_sparse_columns_stays_within_its_bound() {
+        // A full cell followed along x by five cells of one point each, far along x from
+        // the grid's centre (one distant point makes the grid wide, not tall): the window of
+        // the run's second cell reads through columns x + 2 ..= x + 4 into the padding, and
+        // x is the axis of the largest offset from the grid's centre.
+        let h = 0.01;
+        let mut pts = vec![[-0.4, 0.0, 0.0]];
+        pts.extend((0..20).map(|i| {
+            let f = f64::from(i);
+            [0.0005 * f + 0.0002, 0.0004 * (f % 5.0), 0.0003 * (f % 7.0)]
+        }));
+        pts.extend((1..=5).map(|i| [(f64::from(i) + 0.5) * h, 0.001, 0.001]));
+        let (runs, cells) = check_windows(&pts, h);
+        assert!(runs < cells);
+    }
+
+    /// Checks every cell's window of every run of a grid over `points` (cells of `h`);
+    /// returns the number of runs and of cells.
+    fn check_windows(pts: &[Point3], h: f64) -> (usize, usize) {
         let mut grid = Grid::default();
-        grid.build(&pts, 0.008).unwrap();
+        grid.build(pts, h).unwrap();
         let mut rel = Relative32::default();
         rel.build(&grid);
-        assert!(rel.usable(), "a 10 cm cloud in 8 mm cells is small");
+        assert!(rel.usable(), "a small grid");
         let (mut knn, mut run) = (Knn::default(), RunBlock::default());
         let (mut runs, mut first) = (0, 0);
         while first < grid.cells.len() {
@@ -192,6 +226,6 @@ mod tests {
             }
             first = end;
         }
-        assert!(runs < grid.cells.len(), "some runs have several cells");
+        (runs, grid.cells.len())
     }
 }

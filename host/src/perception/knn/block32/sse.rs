@@ -14,7 +14,8 @@ use super::Block32;
 
 /// Lanes of one SSE register of f32.
 const SSE: usize = 4;
-/// Values per step (four registers); the block is padded to a multiple of it.
+/// Values per step (four registers); the block (a run block's window, from its start) is
+/// padded to a multiple of it.
 pub(super) const WIDE: usize = 16;
 
 impl Block32 {
