@@ -210,16 +210,22 @@ impl Block32 {
         self.pos.clear();
         self.d.resize(padded, 0.0);
         self.len = total;
-        // The block's points lie within (reach + 0.5) h of the centre of cell `c`, which
-        // is `off` from the origin; and the whole grid within its half extent of its centre.
-        let near = (reach as f64 + 0.5) * grid.h;
+        self.set_bound_around(grid, rel, c, reach as f64);
+    }
+
+    /// Sets the error bounds for points within `reach + 0.5` cells of the centre of cell
+    /// `c` along each axis. That centre is `off` from the origin (0 when the origin is the
+    /// centre itself); when the origin is the grid's centre (`rel` usable), the whole grid
+    /// also lies within its half extent of it.
+    fn set_bound_around(&mut self, grid: &Grid, rel: &Relative32, c: [i64; 3], reach: f64) {
+        let off = (0..3)
+            .map(|a| (grid.cell_lo(c[a], a) + 0.5 * grid.h - self.origin[a]).abs())
+            .fold(0.0, f64::max);
+        let within = off + (reach + 0.5) * grid.h;
         let within = if rel.usable {
-            let off = (0..3)
-                .map(|a| (centre[a] - self.origin[a]).abs())
-                .fold(0.0, f64::max);
-            (off + near).min(rel.half_m)
+            within.min(rel.half_m)
         } else {
-            near
+            within
         };
         self.set_bound(grid, within);
     }

@@ -23,7 +23,6 @@
 //! The error bound covers them: it is taken out to the last column the window reaches.
 
 use super::{Block32, CELL_COPY, Relative32, WIDE};
-use crate::perception::Point3;
 use crate::perception::grid::Grid;
 
 /// Rows (y, z) around a run: 3 × 3.
@@ -110,15 +109,10 @@ impl RunBlock {
         while (self.cols[last + 1] as usize) < end {
             last += 1;
         }
-        let reach = (self.x_first + last as i64 - c[0]).max(1) as f64;
         // Every point of the window lies within `reach + 0.5` cells of the cell's centre
-        // along each axis (1.5 along y and z), and within the grid's half extent of its
-        // centre.
-        let centre: Point3 = std::array::from_fn(|a| grid.cell_lo(c[a], a) + 0.5 * grid.h);
-        let off = (0..3)
-            .map(|a| (centre[a] - b.origin[a]).abs())
-            .fold(0.0, f64::max);
-        b.set_bound(grid, (off + (reach + 0.5) * grid.h).min(rel.half_m));
+        // along each axis (1.5 along y and z).
+        let reach = (self.x_first + last as i64 - c[0]).max(1) as f64;
+        b.set_bound_around(grid, rel, c, reach);
         e - s
     }
 }
@@ -126,6 +120,7 @@ impl RunBlock {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::perception::Point3;
     use crate::perception::knn::Knn;
 
     fn sorted_triples(x: &[f32], y: &[f32], z: &[f32]) -> Vec<[u32; 3]> {
