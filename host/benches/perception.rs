@@ -216,8 +216,8 @@ fn identical(name: &str, ours: &[i64], theirs: &[i64]) {
 }
 
 /// Quick A/B modes for one kernel alone on both objects (no reference, no other rows):
-/// `DEXMULTI_BENCH_SOR_ONLY`, `_DBSCAN_ONLY`, `_FPS_ONLY` or `_CONTACT_ONLY`
-/// `=<repetitions>`. Returns
+/// `DEXMULTI_BENCH_SOR_ONLY`, `_DBSCAN_ONLY`, `_FPS_ONLY`, `_CONTACT_ONLY` or
+/// `_PIPELINE_ONLY` (the whole pipeline with its stage minima) `=<repetitions>`. Returns
 /// whether one ran.
 fn quick_mode(data: &Path) -> Result<bool> {
     let reps = |stage: &str| {
@@ -234,6 +234,30 @@ fn quick_mode(data: &Path) -> Result<bool> {
             cm.compute(&object, &hand, 1.0, 10.0).unwrap();
         });
         println!("contact map: median {med:.3} ms, min {min:.3} ms");
+        return Ok(true);
+    }
+    if let Some(reps) = reps("PIPELINE") {
+        let cfg = PerceptionConfig::default();
+        for o in ["A", "B"] {
+            let raw = points(data, &format!("obj{o}_raw"))?;
+            let mut pipe = DenoisePipeline::new(&cfg)?;
+            let mut stage_min = [f64::INFINITY; 7];
+            let (med, min) = time(reps, || {
+                let rep = pipe.run(&raw, None).unwrap().report;
+                for (m, d) in stage_min.iter_mut().zip(rep.time) {
+                    *m = m.min(d.as_secs_f64() * 1e3);
+                }
+            });
+            let stages: Vec<String> = STAGES
+                .iter()
+                .zip(stage_min)
+                .map(|(s, m)| format!("{s} {m:.3}"))
+                .collect();
+            println!(
+                "pipeline {o}: median {med:.3} ms, min {min:.3} ms; stage minima {}",
+                stages.join(", ")
+            );
+        }
         return Ok(true);
     }
     let (stage, input, reps) = match (reps("SOR"), reps("DBSCAN"), reps("FPS")) {

@@ -81,52 +81,7 @@ impl Dbscan {
         self.parent.clear();
         self.parent.extend(0..n as u32);
         let (core, parent) = (&self.core, &mut self.parent);
-        let r = search.reach;
-        for (ai, a) in g.cells.iter().enumerate() {
-            let (as_, ae) = (a.start as usize, a.end as usize);
-            let Some(rep_a) = (as_..ae).find(|&s| core[s]) else {
-                continue;
-            };
-            // Cores of one cell: all linked when the cell is small enough, else test pairs.
-            if search.cell_within {
-                for s in rep_a + 1..ae {
-                    if core[s] {
-                        union(parent, rep_a as u32, s as u32);
-                    }
-                }
-            } else {
-                for s in (rep_a..ae).filter(|&s| core[s]) {
-                    for t in s + 1..ae {
-                        if core[t] && dist2(g.point(s), g.point(t)) < search.r2 {
-                            union(parent, s as u32, t as u32);
-                        }
-                    }
-                }
-            }
-            let c = a.c;
-            for dz in -r..=r {
-                for dy in -r..=r {
-                    let Some((b0, b1)) = g.row_cells(c[0] - r, c[0] + r, c[1] + dy, c[2] + dz)
-                    else {
-                        continue;
-                    };
-                    // Each unordered cell pair once: only cells after `a` in grid order.
-                    for bi in b0.max(ai + 1)..b1 {
-                        let b = g.cells[bi];
-                        let (bs, be) = (b.start as usize, b.end as usize);
-                        let Some(rep_b) = (bs..be).find(|&t| core[t]) else {
-                            continue;
-                        };
-                        if search.cell_within
-                            && find(parent, rep_a as u32) == find(parent, rep_b as u32)
-                        {
-                            continue;
-                        }
-                        link_cells(g, core, parent, &search, (as_, ae), (bs, be), b.c);
-                    }
-                }
-            }
-        }
+        link_components(g, core, parent, &search);
 
         // Cluster numbers: components ordered by their lowest original core index.
         let mut first = vec![u32::MAX; n];
@@ -165,6 +120,141 @@ impl Dbscan {
             }
         }
         Ok(labels)
+    }
+}
+
+/// Unions every pair of linked cores (neighbours of each other) into one component.
+///
+/// First each cell's cores and its 26 adjacent cells (each pair once): on a surface
+/// this already joins almost everything. Farther cells of the reach can only matter
+/// between two different components, one of which is not the largest. So with the
+/// cell shortcut only the cells outside the largest component look at their farther
+/// cells (in both directions): on an object cloud that is a few noise cells instead of
+/// every cell's 5×5×5 neighbourhood. Without it (a grid coarser than asked), a cell's
+/// cores need not be connected, and every farther pair is tested.
+fn link_components(g: &Grid, core: &[bool], parent: &mut [u32], search: &RadiusSearch) {
+    let first_core = |i: usize| {
+        let cell = g.cells[i];
+        (cell.start as usize..cell.end as usize).find(|&s| core[s])
+    };
+    // Rows holding the adjacent cells after a cell in grid order ((z, y, x), x fastest).
+    const FORWARD_ROWS: [(i64, i64); 5] = [(0, 0), (1, 0), (-1, 1), (0, 1), (1, 1)];
+    for (ai, a) in g.cells.iter().enumerate() {
+        let Some(rep_a) = first_core(ai) else {
+            continue;
+        };
+        link_within_cell(g, core, parent, search, rep_a, a.end as usize);
+        let c = a.c;
+        for (dy, dz) in FORWARD_ROWS {
+            let Some((b0, b1)) = g.row_cells(c[0] - 1, c[0] + 1, c[1] + dy, c[2] + dz) else {
+                continue;
+            };
+            for bi in b0.max(ai + 1)..b1 {
+                link_pair(g, core, parent, search, (ai, rep_a), bi);
+            }
+        }
+    }
+    let r = search.reach;
+    if r < 2 {
+        return;
+    }
+    let largest = if search.cell_within {
+        largest_component(g, core, parent)
+    } else {
+        None
+    };
+    for (ai, a) in g.cells.iter().enumerate() {
+        let Some(rep_a) = first_core(ai) else {
+            continue;
+        };
+        if largest.is_some() && largest == Some(find(parent, rep_a as u32)) {
+            continue;
+        }
+        let c = a.c;
+        for dz in -r..=r {
+            for dy in -r..=r {
+                let Some((b0, b1)) = g.row_cells(c[0] - r, c[0] + r, c[1] + dy, c[2] + dz)
+                else {
+                    continue;
+                };
+                // From every cell outside the largest component both directions are
+                // needed; without the shortcut every cell sweeps, so once per pair.
+                let from = if largest.is_some() { b0 } else { b0.max(ai + 1) };
+                for bi in from..b1 {
+                    let dx = g.cells[bi].c[0] - c[0];
+                    if bi != ai && dx.abs().max(dy.abs()).max(dz.abs()) >= 2 {
+                        link_pair(g, core, parent, search, (ai, rep_a), bi);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The root of the component holding the most cells with cores, if any.
+fn largest_component(g: &Grid, core: &[bool], parent: &mut [u32]) -> Option<u32> {
+    let mut cells_of_root = vec![0u32; core.len()];
+    let mut best: Option<(u32, u32)> = None;
+    for cell in &g.cells {
+        let Some(rep) = (cell.start as usize..cell.end as usize).find(|&s| core[s]) else {
+            continue;
+        };
+        let root = find(parent, rep as u32);
+        let n = &mut cells_of_root[root as usize];
+        *n += 1;
+        if best.is_none_or(|(m, _)| *n > m) {
+            best = Some((*n, root));
+        }
+    }
+    best.map(|(_, root)| root)
+}
+
+/// Links cell `a` (index, first core) with cell `bi` unless `bi` has no core or, with the
+/// cell shortcut, both are already one component.
+fn link_pair(
+    g: &Grid,
+    core: &[bool],
+    parent: &mut [u32],
+    search: &RadiusSearch,
+    (ai, rep_a): (usize, usize),
+    bi: usize,
+) {
+    let (a, b) = (g.cells[ai], g.cells[bi]);
+    let (bs, be) = (b.start as usize, b.end as usize);
+    let Some(rep_b) = (bs..be).find(|&t| core[t]) else {
+        return;
+    };
+    if search.cell_within && find(parent, rep_a as u32) == find(parent, rep_b as u32) {
+        return;
+    }
+    let span_a = (a.start as usize, a.end as usize);
+    link_cells(g, core, parent, search, span_a, (bs, be), b.c);
+}
+
+/// Links the cores of one cell, from its first core `rep` to the cell's end `end`: all of
+/// them when the cell is small enough, else the pairs within the radius.
+fn link_within_cell(
+    g: &Grid,
+    core: &[bool],
+    parent: &mut [u32],
+    search: &RadiusSearch,
+    rep: usize,
+    end: usize,
+) {
+    if search.cell_within {
+        for s in rep + 1..end {
+            if core[s] {
+                union(parent, rep as u32, s as u32);
+            }
+        }
+    } else {
+        for s in (rep..end).filter(|&s| core[s]) {
+            for t in s + 1..end {
+                if core[t] && dist2(g.point(s), g.point(t)) < search.r2 {
+                    union(parent, s as u32, t as u32);
+                }
+            }
+        }
     }
 }
 
@@ -348,6 +438,39 @@ mod tests {
             let got = dbscan(&pts, eps, m).unwrap();
             assert_eq!(got, reference(&pts, eps, m), "eps {eps} min {m}");
         }
+    }
+
+    /// Clumps linked only across an empty cell (cells two apart): after the adjacent
+    /// sweep they are separate components, and the farther sweep must join them, whether
+    /// they are the largest component or not.
+    #[test]
+    fn clumps_linked_across_an_empty_cell() {
+        let eps = 0.01;
+        let h = eps / 3f64.sqrt();
+        let clump = |x: f64, y: f64, n: usize, pts: &mut Vec<Point3>| {
+            for i in 0..n {
+                let f = i as f64 * 1e-5;
+                pts.push([x + f, y + 0.5 * f, 0.3 * h + f]);
+            }
+        };
+        let mut pts = vec![[0.0; 3]];
+        // Two small clumps 0.9 eps apart in cells 0 and 2 along x: linked.
+        clump(0.95 * h, 0.3 * h, 12, &mut pts);
+        clump(0.95 * h + 0.9 * eps, 0.3 * h, 12, &mut pts);
+        // Two clumps 1.1 eps apart across an empty cell: not linked.
+        clump(0.95 * h, 6.0 * h, 12, &mut pts);
+        clump(0.95 * h + 1.1 * eps, 6.0 * h, 12, &mut pts);
+        // The largest component: two big clumps linked across an empty cell too.
+        clump(0.95 * h, 12.0 * h, 40, &mut pts);
+        clump(0.95 * h + 0.9 * eps, 12.0 * h, 30, &mut pts);
+        for m in [1, 5, 12, 13] {
+            let got = dbscan(&pts, eps, m).unwrap();
+            assert_eq!(got, reference(&pts, eps, m), "min {m}");
+        }
+        let got = dbscan(&pts, eps, 5).unwrap();
+        assert_eq!(got[1], got[13], "first pair linked");
+        assert_ne!(got[25], got[37], "second pair apart");
+        assert_eq!(got[49], got[89], "big pair linked");
     }
 
     #[test]
