@@ -173,13 +173,16 @@ fn link_components(g: &Grid, core: &[bool], parent: &mut [u32], search: &RadiusS
         let c = a.c;
         for dz in -r..=r {
             for dy in -r..=r {
-                let Some((b0, b1)) = g.row_cells(c[0] - r, c[0] + r, c[1] + dy, c[2] + dz)
-                else {
+                let Some((b0, b1)) = g.row_cells(c[0] - r, c[0] + r, c[1] + dy, c[2] + dz) else {
                     continue;
                 };
                 // From every cell outside the largest component both directions are
                 // needed; without the shortcut every cell sweeps, so once per pair.
-                let from = if largest.is_some() { b0 } else { b0.max(ai + 1) };
+                let from = if largest.is_some() {
+                    b0
+                } else {
+                    b0.max(ai + 1)
+                };
                 for bi in from..b1 {
                     let dx = g.cells[bi].c[0] - c[0];
                     if bi != ai && dx.abs().max(dy.abs()).max(dz.abs()) >= 2 {
