@@ -16,6 +16,7 @@
 //! connected), and border labels as a minimum over core neighbours.
 
 use super::Point3;
+use super::count_bounds::KthBounds;
 use super::error::FilterError;
 use super::grid::{Grid, dist2};
 use super::radius::RadiusSearch;
@@ -26,6 +27,8 @@ pub struct Dbscan {
     grid: Grid,
     core: Vec<bool>,
     parent: Vec<u32>,
+    surely: Vec<bool>,
+    near_removed: Vec<u32>,
 }
 
 pub(crate) fn find(parent: &mut [u32], mut x: u32) -> u32 {
@@ -56,6 +59,18 @@ impl Dbscan {
         eps_m: f64,
         min_points: usize,
     ) -> Result<Vec<i32>, FilterError> {
+        self.run_bounded(points, eps_m, min_points, None)
+    }
+
+    /// [`Self::run`], with the statistical filter's k-th distances deciding the core
+    /// points they can (see [`super::count_bounds`]); the labels are the same.
+    pub(crate) fn run_bounded(
+        &mut self,
+        points: &[Point3],
+        eps_m: f64,
+        min_points: usize,
+        bounds: Option<&KthBounds<'_>>,
+    ) -> Result<Vec<i32>, FilterError> {
         if min_points == 0 {
             return Err(FilterError::InvalidParameter {
                 name: "dbscan min_points",
@@ -63,6 +78,16 @@ impl Dbscan {
             });
         }
         let search = RadiusSearch::build(points, eps_m, "dbscan eps_m", &mut self.grid)?;
+        match bounds {
+            Some(b) => b.surely_at_least(
+                &self.grid,
+                &search,
+                min_points,
+                &mut self.near_removed,
+                &mut self.surely,
+            ),
+            None => self.surely.clear(),
+        }
         let g = &self.grid;
         let n = g.len();
         self.core.clear();
@@ -74,7 +99,8 @@ impl Dbscan {
                 continue;
             }
             for s in cs..ce {
-                self.core[s] = search.has_at_least(g, s, cell, min_points, &[]);
+                self.core[s] = self.surely.get(s).copied().unwrap_or(false)
+                    || search.has_at_least(g, s, cell, min_points, &[]);
             }
         }
 

@@ -16,11 +16,11 @@ use std::time::{Duration, Instant};
 
 use super::Point3;
 use super::config::{ClusterSelection, PerceptionConfig};
+use super::count_bounds::KthBounds;
 use super::crop::{crop_indices, random_subset, select};
 use super::dbscan::{Dbscan, largest_cluster, nearest_cluster};
 use super::error::FilterError;
 use super::fps::FarthestPointSampler;
-use super::neighbours::{NeighbourLists, select_mask};
 use super::ror::RadiusOutlierFilter;
 use super::sor::StatisticalOutlierFilter;
 
@@ -61,7 +61,11 @@ pub struct DenoisePipeline {
     ror: RadiusOutlierFilter,
     dbscan: Dbscan,
     fps: FarthestPointSampler,
-    lists: NeighbourLists,
+    /// Per input point of the statistical filter, its k-th distance bound (metres).
+    kth_m: Vec<f64>,
+    /// The same bounds for the current stage's input, and the points removed before it.
+    stage_kth_m: Vec<f64>,
+    removed: Vec<Point3>,
 }
 
 impl DenoisePipeline {
@@ -74,7 +78,9 @@ impl DenoisePipeline {
             ror: RadiusOutlierFilter::default(),
             dbscan: Dbscan::default(),
             fps: FarthestPointSampler::default(),
-            lists: NeighbourLists::default(),
+            kth_m: Vec::new(),
+            stage_kth_m: Vec::new(),
+            removed: Vec::new(),
         })
     }
 
@@ -128,39 +134,36 @@ impl DenoisePipeline {
         }
         let n = points.len();
         let t = Instant::now();
-        let kept =
-            self.sor
-                .run_with_lists(points, sor.neighbors, sor.std_ratio, &mut self.lists)?;
-        let mut alive = vec![false; n];
-        for &i in &kept {
-            alive[i] = true;
-        }
+        let kept = self.sor.run(points, sor.neighbors, sor.std_ratio)?;
+        self.sor.kth_bounds(&mut self.kth_m);
         report.time[2] = t.elapsed();
         report.points_after[2] = kept.len();
         if kept.is_empty() {
             return Err(FilterError::Empty { stage: "sor" });
         }
+        // The radius filter and DBSCAN count neighbours; the statistical filter's k-th
+        // distances decide most of those counts (see `count_bounds`).
+        let k = sor.neighbors.min(n);
+        let mut alive = vec![false; n];
+        for &i in &kept {
+            alive[i] = true;
+        }
 
-        // The radius filter and DBSCAN reuse the statistical filter's neighbour lists when
-        // those decide exactly (see `neighbours`); otherwise they run on their own grids.
         let t = Instant::now();
-        let listed = if ror.min_points < sor.neighbors {
-            self.lists.radius_keep(&alive, ror.radius_m, ror.min_points)
-        } else {
-            None
+        let after_sor = select(points, &kept);
+        self.split_by(points, &alive);
+        let bounds = KthBounds {
+            k,
+            kth_m: &self.stage_kth_m,
+            removed: &self.removed,
         };
-        let alive = match listed {
-            Some(keep) => keep,
-            None => {
-                let after_sor = select(points, &kept);
-                let k2 = self.ror.run(&after_sor, ror.radius_m, ror.min_points)?;
-                let mut keep = vec![false; n];
-                for j in k2 {
-                    keep[kept[j]] = true;
-                }
-                keep
-            }
-        };
+        let kept_ror =
+            self.ror
+                .run_bounded(&after_sor, ror.radius_m, ror.min_points, Some(&bounds))?;
+        alive.fill(false);
+        for &j in &kept_ror {
+            alive[kept[j]] = true;
+        }
         let after_ror = select_mask(points, &alive);
         report.time[3] = t.elapsed();
         report.points_after[3] = after_ror.len();
@@ -169,20 +172,15 @@ impl DenoisePipeline {
         }
 
         let t = Instant::now();
-        let listed = if db.min_points <= sor.neighbors {
-            self.lists.dbscan(&alive, db.eps_m, db.min_points)
-        } else {
-            None
+        self.split_by(points, &alive);
+        let bounds = KthBounds {
+            k,
+            kth_m: &self.stage_kth_m,
+            removed: &self.removed,
         };
-        let labels = match listed {
-            Some(all) => all
-                .iter()
-                .zip(&alive)
-                .filter(|(_, a)| **a)
-                .map(|(l, _)| *l)
-                .collect(),
-            None => self.dbscan.run(&after_ror, db.eps_m, db.min_points)?,
-        };
+        let labels = self
+            .dbscan
+            .run_bounded(&after_ror, db.eps_m, db.min_points, Some(&bounds))?;
         report.time[4] = t.elapsed();
         report.points_after[4] = labels.iter().filter(|&&l| l >= 0).count();
 
@@ -219,6 +217,32 @@ impl DenoisePipeline {
             report,
         })
     }
+}
+
+impl DenoisePipeline {
+    /// Splits the statistical filter's input by `alive`: the k-th distance bounds of the
+    /// alive points (in order) into `stage_kth_m`, the other points into `removed`.
+    fn split_by(&mut self, points: &[Point3], alive: &[bool]) {
+        self.stage_kth_m.clear();
+        self.removed.clear();
+        for ((p, &a), &b) in points.iter().zip(alive).zip(&self.kth_m) {
+            if a {
+                self.stage_kth_m.push(b);
+            } else {
+                self.removed.push(*p);
+            }
+        }
+    }
+}
+
+/// Points of `points` whose flag is set, in order.
+fn select_mask(points: &[Point3], mask: &[bool]) -> Vec<Point3> {
+    points
+        .iter()
+        .zip(mask)
+        .filter(|(_, m)| **m)
+        .map(|(p, _)| *p)
+        .collect()
 }
 
 #[cfg(test)]
@@ -290,9 +314,10 @@ mod tests {
         assert!(out.points.len() <= 200 && out.points.len() > 150);
     }
 
-    /// The pipeline's reuse of neighbour lists must give the standalone stages' results.
+    /// The pipeline's counts decided by the statistical filter's k-th distances must give
+    /// the standalone stages' results, point for point.
     #[test]
-    fn shared_lists_agree_with_standalone_stages() {
+    fn bounded_counts_agree_with_standalone_stages() {
         use crate::perception::{
             dbscan::dbscan, ror::radius_outlier_removal, sor::statistical_outlier_removal,
         };
@@ -347,9 +372,16 @@ mod tests {
                     cluster.len(),
                     "seed {seed} eps {eps}"
                 );
-                if cluster.len() <= 512 {
-                    assert_eq!(out.points, cluster);
-                }
+                let expected = if cluster.len() <= cfg.fps.points {
+                    cluster
+                } else {
+                    let mut idx = FarthestPointSampler::default()
+                        .sample(&cluster, cfg.fps.points, 0)
+                        .unwrap();
+                    idx.sort_unstable();
+                    select(&cluster, &idx)
+                };
+                assert_eq!(out.points, expected, "seed {seed} eps {eps}");
             }
         }
     }

@@ -149,10 +149,16 @@ impl RadiusSearch {
         grid: &Grid,
         s: usize,
         cell: &super::grid::Cell,
-        mut f: impl FnMut(usize),
+        f: impl FnMut(usize),
     ) {
-        let q = grid.point(s);
-        let c = cell.c;
+        self.for_each_within(grid, grid.point(s), cell.c, f);
+    }
+
+    /// Calls `f(t)` for every grid point `t` (sorted position) with `dist2(q, t) < r²`,
+    /// where `c` is `q`'s cell, [`Grid::cell_of`]. `q` need not be a grid point, nor lie
+    /// inside the grid: a cell clamped into the grid is no farther from any grid cell
+    /// than `q`'s own, and the row bounds stay lower bounds.
+    pub fn for_each_within(&self, grid: &Grid, q: Point3, c: [i64; 3], mut f: impl FnMut(usize)) {
         for (dy, dz) in self.rows(grid, q, c) {
             let Some((s0, e0)) =
                 grid.row_span(c[0] - self.reach, c[0] + self.reach, c[1] + dy, c[2] + dz)

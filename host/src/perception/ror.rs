@@ -7,6 +7,7 @@
 //! indices are returned ascending (input order).
 
 use super::Point3;
+use super::count_bounds::KthBounds;
 use super::error::FilterError;
 use super::grid::Grid;
 use super::radius::RadiusSearch;
@@ -16,6 +17,8 @@ use super::radius::RadiusSearch;
 pub struct RadiusOutlierFilter {
     grid: Grid,
     keep: Vec<bool>,
+    surely: Vec<bool>,
+    near_removed: Vec<u32>,
 }
 
 impl RadiusOutlierFilter {
@@ -27,6 +30,18 @@ impl RadiusOutlierFilter {
         radius_m: f64,
         min_points: usize,
     ) -> Result<Vec<usize>, FilterError> {
+        self.run_bounded(points, radius_m, min_points, None)
+    }
+
+    /// [`Self::run`], with the statistical filter's k-th distances deciding the points
+    /// they can (see [`super::count_bounds`]); the result is the same.
+    pub(crate) fn run_bounded(
+        &mut self,
+        points: &[Point3],
+        radius_m: f64,
+        min_points: usize,
+        bounds: Option<&KthBounds<'_>>,
+    ) -> Result<Vec<usize>, FilterError> {
         if min_points == 0 {
             return Err(FilterError::InvalidParameter {
                 name: "ror min_points",
@@ -34,10 +49,20 @@ impl RadiusOutlierFilter {
             });
         }
         let search = RadiusSearch::build(points, radius_m, "ror radius_m", &mut self.grid)?;
+        let need = min_points + 1;
+        match bounds {
+            Some(b) => b.surely_at_least(
+                &self.grid,
+                &search,
+                need,
+                &mut self.near_removed,
+                &mut self.surely,
+            ),
+            None => self.surely.clear(),
+        }
         let g = &self.grid;
         self.keep.clear();
         self.keep.resize(points.len(), false);
-        let need = min_points + 1;
         for cell in &g.cells {
             let (cs, ce) = (cell.start as usize, cell.end as usize);
             if search.cell_within && ce - cs >= need {
@@ -47,7 +72,8 @@ impl RadiusOutlierFilter {
                 continue;
             }
             for s in cs..ce {
-                if search.has_at_least(g, s, cell, need, &[]) {
+                let surely = self.surely.get(s).copied().unwrap_or(false);
+                if surely || search.has_at_least(g, s, cell, need, &[]) {
                     self.keep[g.orig[s] as usize] = true;
                 }
             }

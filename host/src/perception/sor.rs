@@ -20,18 +20,18 @@
 //! of it has `avg = 0` and is removed, as in Open3D. Kept indices are returned ascending, so
 //! the filter keeps the input order.
 //!
-//! How it is computed: the standalone filter first takes every `avg` in f32 with a proven
-//! error bound ([`super::knn`]'s sums), bounds the threshold's error from those bounds,
-//! and decides every point whose interval lies on one side of the threshold's interval.
-//! The intervals are nanometres wide, so that decides every point of a real cloud; if one
-//! is left undecided, the exact f64 search (the one that also records neighbour lists for
-//! the pipeline) decides them all. Either way the kept set is the exact semantics' one.
+//! How it is computed: the filter first takes every `avg` in f32 with a proven error bound
+//! ([`super::knn`]'s sums), bounds the threshold's error from those bounds, and decides
+//! every point whose interval lies on one side of the threshold's interval. The intervals
+//! are nanometres wide, so that decides every point of a real cloud; if one is left
+//! undecided, the exact f64 search decides them all. Either way the kept set is the exact
+//! semantics' one. Both leave a bound of every point's k-th distance, which the pipeline's
+//! later stages use ([`super::count_bounds`]).
 
 use super::Point3;
 use super::error::FilterError;
 use super::grid::Grid;
 use super::knn::{Knn, MeanDistance, knn_cell_size};
-use super::neighbours::NeighbourLists;
 
 /// Reusable state of the statistical outlier filter.
 #[derive(Debug, Default, Clone)]
@@ -66,27 +66,19 @@ impl StatisticalOutlierFilter {
         if let Some(kept) = keep_by_bounded_threshold(&self.bounded, std_ratio) {
             return Ok(kept);
         }
-        self.exact_means(neighbors, None);
+        self.exact_means(neighbors);
         Ok(keep_by_threshold(&self.avg, std_ratio))
     }
 
-    /// Like [`Self::run`] (always by the exact search), and also records every point's
-    /// neighbour list in `lists`, for the radius filter and DBSCAN of the pipeline (see
-    /// [`super::neighbours`]).
-    pub(crate) fn run_with_lists(
-        &mut self,
-        points: &[Point3],
-        neighbors: usize,
-        std_ratio: f64,
-        lists: &mut NeighbourLists,
-    ) -> Result<Vec<usize>, FilterError> {
-        validate(neighbors, std_ratio)?;
-        if points.is_empty() {
-            return Ok(Vec::new());
+    /// After [`Self::run`] on `n` points: `out[i]` bounds input point `i`'s distance to its
+    /// `min(neighbors, n)`-th nearest (metres, itself included) from above, up to the
+    /// rounding [`super::count_bounds`] allows for; infinite where not known.
+    pub(crate) fn kth_bounds(&self, out: &mut Vec<f64>) {
+        out.clear();
+        out.resize(self.grid.len(), f64::INFINITY);
+        for (&o, &b) in self.grid.orig.iter().zip(self.knn.kth_found()) {
+            out[o as usize] = b;
         }
-        self.build_grid(points, neighbors)?;
-        self.exact_means(neighbors, Some(lists));
-        Ok(keep_by_threshold(&self.avg, std_ratio))
     }
 
     /// The kNN grid of `points`, with a cell size for `k` neighbours.
@@ -96,19 +88,14 @@ impl StatisticalOutlierFilter {
     }
 
     /// Fills `avg` with every grid point's exact mean distance to its `k` nearest (self
-    /// included), and `lists` with their neighbours.
-    fn exact_means(&mut self, k: usize, lists: Option<&mut NeighbourLists>) {
+    /// included).
+    fn exact_means(&mut self, k: usize) {
         let n = self.grid.len();
         self.avg.clear();
         self.avg.resize(n, 0.0);
-        let mut lists = lists;
-        if let Some(l) = lists.as_deref_mut() {
-            l.reset(n, k.min(n));
-        }
         let avg = &mut self.avg;
-        let orig = &self.grid.orig;
         let mut roots = Vec::with_capacity(k);
-        let mut mean = |o: u32, d2: &[f64]| {
+        self.knn.for_each_distances(&self.grid, k, |o, d2| {
             // Square roots first (vectorised), then the sum in order.
             roots.clear();
             roots.extend(d2.iter().map(|d| d.sqrt()));
@@ -117,14 +104,7 @@ impl StatisticalOutlierFilter {
                 sum += r;
             }
             avg[o as usize] = sum / d2.len() as f64;
-        };
-        match lists {
-            Some(l) => self.knn.for_each(&self.grid, k, |o, d2, pos| {
-                mean(o, d2);
-                l.set(o as usize, d2, pos.iter().map(|&p| orig[p as usize]));
-            }),
-            None => self.knn.for_each_distances(&self.grid, k, mean),
-        }
+        });
     }
 }
 

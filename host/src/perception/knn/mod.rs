@@ -107,6 +107,14 @@ pub(crate) fn knn_cell_size(points: &[Point3], k: usize, probe: &mut Grid) -> f6
 }
 
 impl Knn {
+    /// After a search or [`Self::mean_distances`] over `grid`: per sorted point, an upper
+    /// bound of its exact k-th distance (metres), or the root of the computed k-th squared
+    /// distance for exact answers (within a few units in the last place of the exact
+    /// one); infinite where the search did not record one.
+    pub fn kth_found(&self) -> &[f64] {
+        &self.kth_at
+    }
+
     /// Calls `visit(orig_index, d2, pos)` once for every point of `grid`, with the squared
     /// distances and grid positions of its `min(k, n)` nearest neighbours, in unspecified
     /// order (the point itself among them; `grid.orig[pos]` is a neighbour's original
