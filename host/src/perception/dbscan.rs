@@ -25,6 +25,12 @@ use super::radius::RadiusSearch;
 #[derive(Debug, Default, Clone)]
 pub struct Dbscan {
     grid: Grid,
+    work: Work,
+}
+
+/// Per-point buffers of one labelling.
+#[derive(Debug, Default, Clone)]
+struct Work {
     core: Vec<bool>,
     parent: Vec<u32>,
     surely: Vec<bool>,
@@ -71,43 +77,88 @@ impl Dbscan {
         min_points: usize,
         bounds: Option<&KthBounds<'_>>,
     ) -> Result<Vec<i32>, FilterError> {
-        if min_points == 0 {
-            return Err(FilterError::InvalidParameter {
-                name: "dbscan min_points",
-                reason: "must be at least 1".into(),
-            });
-        }
+        validate(min_points)?;
         let search = RadiusSearch::build(points, eps_m, "dbscan eps_m", &mut self.grid)?;
+        Ok(self
+            .work
+            .labels(&self.grid, &search, &[], min_points, bounds))
+    }
+
+    /// Labels of the points of `grid` (a radius grid for `eps`, `search`) with
+    /// `alive[sorted]` (empty: all), by the grid's original index; the others get -1. The
+    /// same labels as [`Self::run`] on the alive points alone, in their order.
+    pub(crate) fn run_on_grid(
+        &mut self,
+        grid: &Grid,
+        search: &RadiusSearch,
+        alive: &[bool],
+        min_points: usize,
+        bounds: Option<&KthBounds<'_>>,
+    ) -> Result<Vec<i32>, FilterError> {
+        validate(min_points)?;
+        Ok(self.work.labels(grid, search, alive, min_points, bounds))
+    }
+}
+
+fn validate(min_points: usize) -> Result<(), FilterError> {
+    if min_points == 0 {
+        return Err(FilterError::InvalidParameter {
+            name: "dbscan min_points",
+            reason: "must be at least 1".into(),
+        });
+    }
+    Ok(())
+}
+
+impl Work {
+    /// See [`Dbscan::run_on_grid`].
+    fn labels(
+        &mut self,
+        g: &Grid,
+        search: &RadiusSearch,
+        alive: &[bool],
+        min_points: usize,
+        bounds: Option<&KthBounds<'_>>,
+    ) -> Vec<i32> {
         match bounds {
             Some(b) => b.surely_at_least(
-                &self.grid,
-                &search,
+                g,
+                search,
                 min_points,
                 &mut self.near_removed,
                 &mut self.surely,
             ),
             None => self.surely.clear(),
         }
-        let g = &self.grid;
+        let live = |s: usize| alive.is_empty() || alive[s];
         let n = g.len();
         self.core.clear();
         self.core.resize(n, false);
         for cell in &g.cells {
             let (cs, ce) = (cell.start as usize, cell.end as usize);
-            if search.cell_within && ce - cs >= min_points {
-                self.core[cs..ce].fill(true);
-                continue;
+            if search.cell_within {
+                let m = if alive.is_empty() {
+                    ce - cs
+                } else {
+                    alive[cs..ce].iter().filter(|&&a| a).count()
+                };
+                if m >= min_points {
+                    for s in cs..ce {
+                        self.core[s] = live(s);
+                    }
+                    continue;
+                }
             }
-            for s in cs..ce {
+            for s in (cs..ce).filter(|&s| live(s)) {
                 self.core[s] = self.surely.get(s).copied().unwrap_or(false)
-                    || search.has_at_least(g, s, cell, min_points, &[]);
+                    || search.has_at_least(g, s, cell, min_points, alive);
             }
         }
 
         self.parent.clear();
         self.parent.extend(0..n as u32);
         let (core, parent) = (&self.core, &mut self.parent);
-        link_components(g, core, parent, &search);
+        link_components(g, core, parent, search);
 
         // Cluster numbers: components ordered by their lowest original core index.
         let mut first = vec![u32::MAX; n];
@@ -129,7 +180,7 @@ impl Dbscan {
 
         let mut labels = vec![-1i32; n];
         for cell in &g.cells {
-            for s in cell.start as usize..cell.end as usize {
+            for s in (cell.start as usize..cell.end as usize).filter(|&s| live(s)) {
                 let label = if core[s] {
                     label_of_root[find(parent, s as u32) as usize]
                 } else {
@@ -145,7 +196,7 @@ impl Dbscan {
                 labels[g.orig[s] as usize] = label;
             }
         }
-        Ok(labels)
+        labels
     }
 }
 

@@ -66,6 +66,8 @@ pub struct DenoisePipeline {
     /// The same bounds for the current stage's input, and the points removed before it.
     stage_kth_m: Vec<f64>,
     removed: Vec<Point3>,
+    /// Per sorted point of the radius filter's grid: kept by it.
+    alive_sorted: Vec<bool>,
 }
 
 impl DenoisePipeline {
@@ -81,6 +83,7 @@ impl DenoisePipeline {
             kth_m: Vec::new(),
             stage_kth_m: Vec::new(),
             removed: Vec::new(),
+            alive_sorted: Vec::new(),
         })
     }
 
@@ -172,15 +175,50 @@ impl DenoisePipeline {
         }
 
         let t = Instant::now();
-        self.split_by(points, &alive);
-        let bounds = KthBounds {
-            k,
-            kth_m: &self.stage_kth_m,
-            removed: &self.removed,
+        // With the radius filter's radius, DBSCAN labels its kept points on its grid.
+        let shared = if db.eps_m == ror.radius_m {
+            self.ror.last_grid(&mut self.alive_sorted)
+        } else {
+            None
         };
-        let labels = self
-            .dbscan
-            .run_bounded(&after_ror, db.eps_m, db.min_points, Some(&bounds))?;
+        let labels = match shared {
+            Some((grid, search)) => {
+                // The bounds of the grid's points (the statistical filter's kept ones),
+                // and every point removed by either filter.
+                self.removed.clear();
+                self.removed.extend(
+                    points
+                        .iter()
+                        .zip(&alive)
+                        .filter(|(_, a)| !**a)
+                        .map(|(p, _)| *p),
+                );
+                let bounds = KthBounds {
+                    k,
+                    kth_m: &self.stage_kth_m,
+                    removed: &self.removed,
+                };
+                let all = self.dbscan.run_on_grid(
+                    grid,
+                    search,
+                    &self.alive_sorted,
+                    db.min_points,
+                    Some(&bounds),
+                )?;
+                // In the order of the radius filter's kept points.
+                kept_ror.iter().map(|&j| all[j]).collect()
+            }
+            None => {
+                self.split_by(points, &alive);
+                let bounds = KthBounds {
+                    k,
+                    kth_m: &self.stage_kth_m,
+                    removed: &self.removed,
+                };
+                self.dbscan
+                    .run_bounded(&after_ror, db.eps_m, db.min_points, Some(&bounds))?
+            }
+        };
         report.time[4] = t.elapsed();
         report.points_after[4] = labels.iter().filter(|&&l| l >= 0).count();
 

@@ -19,6 +19,8 @@ pub struct RadiusOutlierFilter {
     keep: Vec<bool>,
     surely: Vec<bool>,
     near_removed: Vec<u32>,
+    /// The radius of the last successful run (its grid is `grid`).
+    search: Option<RadiusSearch>,
 }
 
 impl RadiusOutlierFilter {
@@ -42,6 +44,7 @@ impl RadiusOutlierFilter {
         min_points: usize,
         bounds: Option<&KthBounds<'_>>,
     ) -> Result<Vec<usize>, FilterError> {
+        self.search = None;
         if min_points == 0 {
             return Err(FilterError::InvalidParameter {
                 name: "ror min_points",
@@ -78,6 +81,7 @@ impl RadiusOutlierFilter {
                 }
             }
         }
+        self.search = Some(search);
         Ok(self
             .keep
             .iter()
@@ -85,6 +89,16 @@ impl RadiusOutlierFilter {
             .filter(|(_, k)| **k)
             .map(|(i, _)| i)
             .collect())
+    }
+
+    /// The grid and radius of the last successful run, and per sorted point of that grid
+    /// whether it was kept (into `kept_sorted`): DBSCAN with the same radius on the kept
+    /// points can label them on this grid.
+    pub(crate) fn last_grid(&self, kept_sorted: &mut Vec<bool>) -> Option<(&Grid, &RadiusSearch)> {
+        let search = self.search.as_ref()?;
+        kept_sorted.clear();
+        kept_sorted.extend(self.grid.orig.iter().map(|&o| self.keep[o as usize]));
+        Some((&self.grid, search))
     }
 }
 
