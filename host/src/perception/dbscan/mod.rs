@@ -11,15 +11,18 @@
 //!   **lowest** of their labels. Everything else is noise, `-1`.
 //!
 //! The result is therefore order-independent and computed without a breadth-first search:
-//! core flags by early-exit counting on the grid, components by union-find over cores of
-//! nearby cells (one linking pair per cell pair suffices, because a cell's cores are already
-//! connected), and border labels as a minimum over core neighbours.
+//! core flags by early-exit counting on the grid, components by union-find over the cells
+//! ([`components`]: one linking pair per cell pair suffices, because a cell's cores are
+//! already connected), and border labels as a minimum over core neighbours.
+
+mod components;
 
 use super::Point3;
 use super::count_bounds::KthBounds;
 use super::error::FilterError;
 use super::grid::{Grid, dist2};
 use super::radius::RadiusSearch;
+use components::Components;
 
 /// Reusable state of DBSCAN.
 #[derive(Debug, Default, Clone)]
@@ -32,29 +35,9 @@ pub struct Dbscan {
 #[derive(Debug, Default, Clone)]
 struct Work {
     core: Vec<bool>,
-    parent: Vec<u32>,
+    components: Components,
     surely: Vec<bool>,
     near_removed: Vec<u32>,
-}
-
-pub(crate) fn find(parent: &mut [u32], mut x: u32) -> u32 {
-    while parent[x as usize] != x {
-        let p = parent[x as usize];
-        parent[x as usize] = parent[p as usize];
-        x = p;
-    }
-    x
-}
-
-pub(crate) fn union(parent: &mut [u32], a: u32, b: u32) -> bool {
-    let (ra, rb) = (find(parent, a), find(parent, b));
-    if ra == rb {
-        return false;
-    }
-    // Attach the larger root index under the smaller: deterministic, and find() halves paths.
-    let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
-    parent[hi as usize] = lo;
-    true
 }
 
 impl Dbscan {
@@ -155,40 +138,37 @@ impl Work {
             }
         }
 
-        self.parent.clear();
-        self.parent.extend(0..n as u32);
-        let (core, parent) = (&self.core, &mut self.parent);
-        link_components(g, core, parent, search);
+        self.components.find(g, &self.core, search);
+        let (core, comp) = (&self.core, self.components.of_points());
 
         // Cluster numbers: components ordered by their lowest original core index.
         let mut first = vec![u32::MAX; n];
         for s in 0..n {
             if core[s] {
-                let root = find(parent, s as u32) as usize;
-                first[root] = first[root].min(g.orig[s]);
+                let c = comp[s] as usize;
+                first[c] = first[c].min(g.orig[s]);
             }
         }
         let mut roots: Vec<(u32, usize)> = (0..n)
-            .filter(|&s| first[s] != u32::MAX)
-            .map(|s| (first[s], s))
+            .filter(|&c| first[c] != u32::MAX)
+            .map(|c| (first[c], c))
             .collect();
         roots.sort_unstable();
-        let mut label_of_root = vec![-1i32; n];
-        for (l, &(_, root)) in roots.iter().enumerate() {
-            label_of_root[root] = l as i32;
+        let mut label_of = vec![-1i32; n];
+        for (l, &(_, c)) in roots.iter().enumerate() {
+            label_of[c] = l as i32;
         }
 
         let mut labels = vec![-1i32; n];
         for cell in &g.cells {
             for s in (cell.start as usize..cell.end as usize).filter(|&s| live(s)) {
                 let label = if core[s] {
-                    label_of_root[find(parent, s as u32) as usize]
+                    label_of[comp[s] as usize]
                 } else {
                     let mut best = i32::MAX;
                     search.for_each_neighbour(g, s, cell, |t| {
                         if core[t] {
-                            let l = label_of_root[find(parent, t as u32) as usize];
-                            best = best.min(l);
+                            best = best.min(label_of[comp[t] as usize]);
                         }
                     });
                     if best == i32::MAX { -1 } else { best }
@@ -197,194 +177,6 @@ impl Work {
             }
         }
         labels
-    }
-}
-
-/// Unions every pair of linked cores (neighbours of each other) into one component.
-///
-/// First each cell's cores and its 26 adjacent cells (each pair once): on a surface
-/// this already joins almost everything. Farther cells of the reach can only matter
-/// between two different components, one of which is not the largest. So with the
-/// cell shortcut only the cells outside the largest component look at their farther
-/// cells (in both directions): on an object cloud that is a few noise cells instead of
-/// every cell's 5×5×5 neighbourhood. Without it (a grid coarser than asked), a cell's
-/// cores need not be connected, and every farther pair is tested.
-fn link_components(g: &Grid, core: &[bool], parent: &mut [u32], search: &RadiusSearch) {
-    let first_core = |i: usize| {
-        let cell = g.cells[i];
-        (cell.start as usize..cell.end as usize).find(|&s| core[s])
-    };
-    // Rows holding the adjacent cells after a cell in grid order ((z, y, x), x fastest).
-    const FORWARD_ROWS: [(i64, i64); 5] = [(0, 0), (1, 0), (-1, 1), (0, 1), (1, 1)];
-    for (ai, a) in g.cells.iter().enumerate() {
-        let Some(rep_a) = first_core(ai) else {
-            continue;
-        };
-        link_within_cell(g, core, parent, search, rep_a, a.end as usize);
-        let c = a.c;
-        for (dy, dz) in FORWARD_ROWS {
-            let Some((b0, b1)) = g.row_cells(c[0] - 1, c[0] + 1, c[1] + dy, c[2] + dz) else {
-                continue;
-            };
-            for bi in b0.max(ai + 1)..b1 {
-                link_pair(g, core, parent, search, (ai, rep_a), bi);
-            }
-        }
-    }
-    let r = search.reach;
-    if r < 2 {
-        return;
-    }
-    let largest = if search.cell_within {
-        largest_component(g, core, parent)
-    } else {
-        None
-    };
-    for (ai, a) in g.cells.iter().enumerate() {
-        let Some(rep_a) = first_core(ai) else {
-            continue;
-        };
-        if largest.is_some() && largest == Some(find(parent, rep_a as u32)) {
-            continue;
-        }
-        let c = a.c;
-        for dz in -r..=r {
-            for dy in -r..=r {
-                let Some((b0, b1)) = g.row_cells(c[0] - r, c[0] + r, c[1] + dy, c[2] + dz) else {
-                    continue;
-                };
-                // From every cell outside the largest component both directions are
-                // needed; without the shortcut every cell sweeps, so once per pair.
-                let from = if largest.is_some() {
-                    b0
-                } else {
-                    b0.max(ai + 1)
-                };
-                for bi in from..b1 {
-                    let dx = g.cells[bi].c[0] - c[0];
-                    if bi != ai && dx.abs().max(dy.abs()).max(dz.abs()) >= 2 {
-                        link_pair(g, core, parent, search, (ai, rep_a), bi);
-                    }
-                }
-            }
-        }
-    }
-}
-
-/// The root of the component holding the most cells with cores, if any.
-fn largest_component(g: &Grid, core: &[bool], parent: &mut [u32]) -> Option<u32> {
-    let mut cells_of_root = vec![0u32; core.len()];
-    let mut best: Option<(u32, u32)> = None;
-    for cell in &g.cells {
-        let Some(rep) = (cell.start as usize..cell.end as usize).find(|&s| core[s]) else {
-            continue;
-        };
-        let root = find(parent, rep as u32);
-        let n = &mut cells_of_root[root as usize];
-        *n += 1;
-        if best.is_none_or(|(m, _)| *n > m) {
-            best = Some((*n, root));
-        }
-    }
-    best.map(|(_, root)| root)
-}
-
-/// Links cell `a` (index, first core) with cell `bi` unless `bi` has no core or, with the
-/// cell shortcut, both are already one component.
-fn link_pair(
-    g: &Grid,
-    core: &[bool],
-    parent: &mut [u32],
-    search: &RadiusSearch,
-    (ai, rep_a): (usize, usize),
-    bi: usize,
-) {
-    let (a, b) = (g.cells[ai], g.cells[bi]);
-    let (bs, be) = (b.start as usize, b.end as usize);
-    let Some(rep_b) = (bs..be).find(|&t| core[t]) else {
-        return;
-    };
-    if search.cell_within && find(parent, rep_a as u32) == find(parent, rep_b as u32) {
-        return;
-    }
-    let span_a = (a.start as usize, a.end as usize);
-    link_cells(g, core, parent, search, span_a, (bs, be), b.c);
-}
-
-/// Links the cores of one cell, from its first core `rep` to the cell's end `end`: all of
-/// them when the cell is small enough, else the pairs within the radius.
-fn link_within_cell(
-    g: &Grid,
-    core: &[bool],
-    parent: &mut [u32],
-    search: &RadiusSearch,
-    rep: usize,
-    end: usize,
-) {
-    if search.cell_within {
-        for s in rep + 1..end {
-            if core[s] {
-                union(parent, rep as u32, s as u32);
-            }
-        }
-    } else {
-        for s in (rep..end).filter(|&s| core[s]) {
-            for t in s + 1..end {
-                if core[t] && dist2(g.point(s), g.point(t)) < search.r2 {
-                    union(parent, s as u32, t as u32);
-                }
-            }
-        }
-    }
-}
-
-/// Links the cores of cells `a` and `b` that are neighbours. With the cell shortcut one
-/// linking pair is enough (each cell's cores are one component already).
-#[allow(clippy::too_many_arguments)]
-fn link_cells(
-    g: &Grid,
-    core: &[bool],
-    parent: &mut [u32],
-    search: &RadiusSearch,
-    (as_, ae): (usize, usize),
-    (bs, be): (usize, usize),
-    bc: [i64; 3],
-) {
-    // Box of cell b, to skip cores of a that cannot reach it.
-    let lo = [
-        g.cell_lo(bc[0], 0),
-        g.cell_lo(bc[1], 1),
-        g.cell_lo(bc[2], 2),
-    ];
-    let hi = [
-        g.cell_lo(bc[0] + 1, 0),
-        g.cell_lo(bc[1] + 1, 1),
-        g.cell_lo(bc[2] + 1, 2),
-    ];
-    let margin = 1e-9 * g.h;
-    for s in as_..ae {
-        if !core[s] {
-            continue;
-        }
-        let p = g.point(s);
-        let mut lb = 0.0;
-        for k in 0..3 {
-            let gap = (lo[k] - p[k]).max(p[k] - hi[k]).max(0.0) - margin;
-            if gap > 0.0 {
-                lb += gap * gap;
-            }
-        }
-        if lb >= search.r2 {
-            continue;
-        }
-        for t in bs..be {
-            if core[t] && dist2(p, g.point(t)) < search.r2 {
-                union(parent, s as u32, t as u32);
-                if search.cell_within {
-                    return;
-                }
-            }
-        }
     }
 }
 
@@ -551,6 +343,37 @@ mod tests {
         assert_eq!(got[1], got[13], "first pair linked");
         assert_ne!(got[25], got[37], "second pair apart");
         assert_eq!(got[49], got[89], "big pair linked");
+    }
+
+    /// A far outlier makes the grid coarser than asked (no cell shortcut): the components
+    /// then come from unions of core neighbours, with the same labels.
+    #[test]
+    fn coarse_grid_without_the_cell_shortcut() {
+        let mut r = crate::rng::Rng::seed_from_u64(4);
+        let mut pts = Vec::new();
+        for c in [[0.0, 0.0, 0.0], [0.03, 0.0, 0.0], [0.0, 0.05, 0.0]] {
+            for _ in 0..150 {
+                pts.push([
+                    c[0] + r.normal() * 0.005,
+                    c[1] + r.normal() * 0.005,
+                    c[2] + r.normal() * 0.005,
+                ]);
+            }
+        }
+        pts.push([2.0e5, 0.0, 0.0]);
+        let mut grid = Grid::default();
+        let search = RadiusSearch::build(&pts, 0.01, "eps", &mut grid).unwrap();
+        assert!(
+            !search.cell_within,
+            "the grid is coarser than the radius asks"
+        );
+        for m in [1, 6, 15] {
+            assert_eq!(
+                dbscan(&pts, 0.01, m).unwrap(),
+                reference(&pts, 0.01, m),
+                "min {m}"
+            );
+        }
     }
 
     #[test]

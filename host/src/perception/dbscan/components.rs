@@ -1,0 +1,238 @@
+//! Connected components of DBSCAN's core points on a radius grid.
+//!
+//! Two cores are linked when they are neighbours (`dist2 < r²`). With the cell shortcut
+//! (cell diagonal below r) the cores of one cell are all linked, so the components are
+//! found on the cells: a union-find over cell indices, where two cells are joined as soon
+//! as one core pair between them is linked.
+//!
+//! Which cell pairs are tested, and why that is enough:
+//! - First every cell and its 26 adjacent cells (each pair once), swept row by row: the
+//!   four neighbouring rows ahead of a row are looked up once for the whole row and walked
+//!   alongside it. On a surface this joins almost everything.
+//! - Cells farther apart (up to the search reach) only matter between two different
+//!   components, one of which is not the largest. So only the cells outside the largest
+//!   component test their farther cells, in both directions: on an object cloud that is a
+//!   few noise cells instead of every cell's 5×5×5 neighbourhood.
+//!
+//! Without the shortcut (a grid coarser than asked, for clouds of enormous extent) a
+//! cell's cores need not be linked, and every core is unioned with its core neighbours.
+
+use super::super::grid::{Grid, dist2};
+use super::super::radius::RadiusSearch;
+
+/// The neighbouring rows `(dy, dz)` ahead of a row in grid order ((z, y, x), x fastest).
+const ROWS_AHEAD: [(i64, i64); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
+
+/// Union-find and per-cell scratch, reused between runs.
+#[derive(Debug, Default, Clone)]
+pub(super) struct Components {
+    /// Union-find parents: of cells with the shortcut, of sorted points without.
+    parent: Vec<u32>,
+    /// Per cell: whether it holds a core.
+    has_core: Vec<bool>,
+    /// Per sorted point: its component (meaningful for cores only).
+    comp: Vec<u32>,
+}
+
+impl Components {
+    /// Finds the components of the cores (`core[sorted]`) of `g`.
+    pub fn find(&mut self, g: &Grid, core: &[bool], search: &RadiusSearch) {
+        let n = g.len();
+        self.comp.clear();
+        self.comp.resize(n, u32::MAX);
+        self.parent.clear();
+        if !search.cell_within {
+            self.parent.extend(0..n as u32);
+            for cell in &g.cells {
+                for s in (cell.start as usize..cell.end as usize).filter(|&s| core[s]) {
+                    search.for_each_neighbour(g, s, cell, |t| {
+                        if core[t] {
+                            union(&mut self.parent, s as u32, t as u32);
+                        }
+                    });
+                }
+            }
+            for s in (0..n).filter(|&s| core[s]) {
+                self.comp[s] = root(&mut self.parent, s as u32);
+            }
+            return;
+        }
+        self.parent.extend(0..g.cells.len() as u32);
+        self.has_core.clear();
+        self.has_core.extend(
+            g.cells
+                .iter()
+                .map(|c| core[c.start as usize..c.end as usize].contains(&true)),
+        );
+        self.link_adjacent(g, core, search);
+        self.link_farther(g, core, search);
+        for (ci, cell) in g.cells.iter().enumerate() {
+            if self.has_core[ci] {
+                let r = root(&mut self.parent, ci as u32);
+                self.comp[cell.start as usize..cell.end as usize].fill(r);
+            }
+        }
+    }
+
+    /// Per sorted point, an identifier of its component (cores only), below `g.len()`.
+    pub fn of_points(&self) -> &[u32] {
+        &self.comp
+    }
+
+    /// Joins cells `a` and `b` if both hold cores, are not one component yet and a core
+    /// pair between them is linked.
+    fn try_link(&mut self, g: &Grid, core: &[bool], search: &RadiusSearch, a: usize, b: usize) {
+        if !(self.has_core[a] && self.has_core[b]) {
+            return;
+        }
+        let (ra, rb) = (
+            root(&mut self.parent, a as u32),
+            root(&mut self.parent, b as u32),
+        );
+        if ra != rb && cells_linked(g, core, search, a, b) {
+            join(&mut self.parent, ra, rb);
+        }
+    }
+
+    /// Every cell with its adjacent cells ahead of it, row by row.
+    fn link_adjacent(&mut self, g: &Grid, core: &[bool], search: &RadiusSearch) {
+        let cells = &g.cells;
+        let mut i0 = 0;
+        while i0 < cells.len() {
+            let [x0, y, z] = cells[i0].c;
+            let mut i1 = i0 + 1;
+            while i1 < cells.len() && cells[i1].c[1] == y && cells[i1].c[2] == z {
+                i1 += 1;
+            }
+            for a in i0..i1 - 1 {
+                if cells[a + 1].c[0] == cells[a].c[0] + 1 {
+                    self.try_link(g, core, search, a, a + 1);
+                }
+            }
+            let x1 = cells[i1 - 1].c[0];
+            for (dy, dz) in ROWS_AHEAD {
+                let Some((b0, b1)) = g.row_cells(x0 - 1, x1 + 1, y + dy, z + dz) else {
+                    continue;
+                };
+                // Both rows ascend in x: the first candidate only moves forward.
+                let mut first = b0;
+                for a in i0..i1 {
+                    let ax = cells[a].c[0];
+                    while first < b1 && cells[first].c[0] < ax - 1 {
+                        first += 1;
+                    }
+                    let mut b = first;
+                    while b < b1 && cells[b].c[0] <= ax + 1 {
+                        self.try_link(g, core, search, a, b);
+                        b += 1;
+                    }
+                }
+            }
+            i0 = i1;
+        }
+    }
+
+    /// The cells outside the largest component with their cells two or more apart, up
+    /// to the reach, in both directions.
+    fn link_farther(&mut self, g: &Grid, core: &[bool], search: &RadiusSearch) {
+        let r = search.reach;
+        if r < 2 {
+            return;
+        }
+        let Some(largest) = self.largest() else {
+            return;
+        };
+        for (ai, a) in g.cells.iter().enumerate() {
+            if !self.has_core[ai] || root(&mut self.parent, ai as u32) == largest {
+                continue;
+            }
+            let c = a.c;
+            for dz in -r..=r {
+                for dy in -r..=r {
+                    let Some((b0, b1)) = g.row_cells(c[0] - r, c[0] + r, c[1] + dy, c[2] + dz)
+                    else {
+                        continue;
+                    };
+                    for bi in b0..b1 {
+                        let dx = g.cells[bi].c[0] - c[0];
+                        if dx.abs().max(dy.abs()).max(dz.abs()) >= 2 {
+                            self.try_link(g, core, search, ai, bi);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The root of the component with the most cells, if any cell holds a core.
+    fn largest(&mut self) -> Option<u32> {
+        let mut cells_of_root = vec![0u32; self.parent.len()];
+        let mut best: Option<(u32, u32)> = None;
+        for ci in 0..self.parent.len() {
+            if !self.has_core[ci] {
+                continue;
+            }
+            let r = root(&mut self.parent, ci as u32);
+            let n = &mut cells_of_root[r as usize];
+            *n += 1;
+            if best.is_none_or(|(m, _)| *n > m) {
+                best = Some((*n, r));
+            }
+        }
+        best.map(|(_, r)| r)
+    }
+}
+
+/// Whether some core of cell `a` and some core of cell `b` are neighbours. Cores of `a`
+/// farther from `b`'s box than the radius are skipped without distances.
+fn cells_linked(g: &Grid, core: &[bool], search: &RadiusSearch, a: usize, b: usize) -> bool {
+    let (ca, cb) = (g.cells[a], g.cells[b]);
+    let lo: [f64; 3] = std::array::from_fn(|k| g.cell_lo(cb.c[k], k));
+    let hi: [f64; 3] = std::array::from_fn(|k| g.cell_lo(cb.c[k] + 1, k));
+    let margin = 1e-9 * g.h;
+    for s in ca.start as usize..ca.end as usize {
+        if !core[s] {
+            continue;
+        }
+        let p = g.point(s);
+        let mut lb = 0.0;
+        for k in 0..3 {
+            let gap = (lo[k] - p[k]).max(p[k] - hi[k]).max(0.0) - margin;
+            if gap > 0.0 {
+                lb += gap * gap;
+            }
+        }
+        if lb >= search.r2 {
+            continue;
+        }
+        for t in cb.start as usize..cb.end as usize {
+            if core[t] && dist2(p, g.point(t)) < search.r2 {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+/// The root of `x`, halving the path on the way.
+fn root(parent: &mut [u32], mut x: u32) -> u32 {
+    while parent[x as usize] != x {
+        let p = parent[x as usize];
+        parent[x as usize] = parent[p as usize];
+        x = p;
+    }
+    x
+}
+
+/// Joins two roots: the larger index goes under the smaller (deterministic).
+fn join(parent: &mut [u32], ra: u32, rb: u32) {
+    let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+    parent[hi as usize] = lo;
+}
+
+fn union(parent: &mut [u32], a: u32, b: u32) {
+    let (ra, rb) = (root(parent, a), root(parent, b));
+    if ra != rb {
+        join(parent, ra, rb);
+    }
+}
