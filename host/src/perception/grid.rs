@@ -84,19 +84,14 @@ impl Grid {
     /// Errors on a non-finite point or a non-positive / non-finite `h`.
     pub fn build(&mut self, points: &[Point3], h: f64) -> Result<(), FilterError> {
         self.set_frame(points, h)?;
-        let n = points.len();
-        let [nx, ny, _] = self.dims;
 
         // Dense cell numbers, refined by the Morton index of a 4×4×4 sub-cell (so that
         // consecutive points of a cell are close, which helps the kNN search's guesses),
         // then a stable radix sort of the point indices by them.
+        let (origin, inv_h, dims) = (self.origin, self.inv_h, self.dims);
         self.keys.clear();
-        self.keys.reserve(n);
-        for p in points {
-            let (c, sub) = self.cell_and_sub(*p);
-            let cell = ((c[2] * ny + c[1]) * nx + c[0]) as u64;
-            self.keys.push((cell << SUB_BITS) | sub);
-        }
+        self.keys
+            .extend(points.iter().map(|p| cell_key(origin, inv_h, dims, *p)));
         let bits = self.cell_bits() + SUB_BITS;
         radix_sort(&self.keys, bits.max(1), &mut self.perm, &mut self.radix);
         self.cut_cells(points);
@@ -177,20 +172,22 @@ impl Grid {
     fn cut_cells(&mut self, points: &[Point3]) {
         let n = points.len();
         let [nx, ny, _] = self.dims;
-        self.xs.clear();
-        self.ys.clear();
-        self.zs.clear();
+        // Each array filled by one extend: a push per value would store five lengths per
+        // point (the compiler cannot keep them in registers across the stores).
         self.pts.clear();
+        self.pts
+            .extend(self.perm.iter().map(|&i| points[i as usize]));
+        self.xs.clear();
+        self.xs.extend(self.pts.iter().map(|p| p[0]));
+        self.ys.clear();
+        self.ys.extend(self.pts.iter().map(|p| p[1]));
+        self.zs.clear();
+        self.zs.extend(self.pts.iter().map(|p| p[2]));
         self.orig.clear();
+        self.orig.extend_from_slice(&self.perm);
         self.cells.clear();
         let mut prev = u64::MAX;
         for (s, &i) in self.perm.iter().enumerate() {
-            let p = points[i as usize];
-            self.xs.push(p[0]);
-            self.ys.push(p[1]);
-            self.zs.push(p[2]);
-            self.pts.push(p);
-            self.orig.push(i);
             let key = self.keys[i as usize] >> SUB_BITS;
             if key != prev {
                 if let Some(last) = self.cells.last_mut() {
@@ -274,23 +271,6 @@ impl Grid {
         c
     }
 
-    /// Cell coordinates of a point and the Morton index (6 bits) of its 4×4×4 sub-cell.
-    /// Scaling by 4 is exact, so the cell agrees with [`Grid::cell_of`].
-    #[inline]
-    fn cell_and_sub(&self, p: Point3) -> ([i64; 3], u64) {
-        let mut c = [0i64; 3];
-        let mut sub = 0u64;
-        for a in 0..3 {
-            let f = (((p[a] - self.origin[a]) * self.inv_h) * 4.0) as i64;
-            let f = f.clamp(0, 4 * self.dims[a] - 1);
-            c[a] = f >> 2;
-            let s = (f & 3) as u64;
-            // bits: x0 y0 z0 x1 y1 z1 (Morton order within the cell)
-            sub |= ((s & 1) << a) | ((s >> 1) << (a + 3));
-        }
-        (c, sub)
-    }
-
     /// Cells `begin..end` (indices into `cells`) of row (y, z) and its x index offset, or
     /// `None` if the row is empty.
     #[inline]
@@ -372,6 +352,25 @@ impl Grid {
     pub fn point(&self, s: usize) -> Point3 {
         [self.xs[s], self.ys[s], self.zs[s]]
     }
+}
+
+/// The dense cell number of point `p` (cells of `1 / inv_h` metres from `origin`, `dims`
+/// per axis, x fastest), refined by the Morton index (6 bits) of its 4×4×4 sub-cell.
+/// Scaling by 4 is exact, so the cell agrees with [`Grid::cell_of`].
+#[inline]
+fn cell_key(origin: [f64; 3], inv_h: f64, dims: [i64; 3], p: Point3) -> u64 {
+    let mut c = [0i64; 3];
+    let mut sub = 0u64;
+    for a in 0..3 {
+        let f = (((p[a] - origin[a]) * inv_h) * 4.0) as i64;
+        let f = f.clamp(0, 4 * dims[a] - 1);
+        c[a] = f >> 2;
+        let s = (f & 3) as u64;
+        // bits: x0 y0 z0 x1 y1 z1 (Morton order within the cell)
+        sub |= ((s & 1) << a) | ((s >> 1) << (a + 3));
+    }
+    let cell = ((c[2] * dims[1] + c[1]) * dims[0] + c[0]) as u64;
+    (cell << SUB_BITS) | sub
 }
 
 /// Scratch buffers of [`radix_sort`], kept between calls so that a rebuild allocates
