@@ -28,19 +28,22 @@ pub fn crop_indices(
             });
         }
     }
-    Ok(points
-        .iter()
-        .enumerate()
-        .filter(|(_, p)| {
-            p[0] >= min[0]
-                && p[0] <= max[0]
-                && p[1] >= min[1]
-                && p[1] <= max[1]
-                && p[2] >= min[2]
-                && p[2] <= max[2]
-        })
-        .map(|(i, _)| i)
-        .collect())
+    // `&` rather than `&&`: six compares without a branch each (NaN fails every one).
+    let inside = |p: &Point3| {
+        (p[0] >= min[0])
+            & (p[0] <= max[0])
+            & (p[1] >= min[1])
+            & (p[1] <= max[1])
+            & (p[2] >= min[2])
+            & (p[2] <= max[2])
+    };
+    let mut kept = Vec::with_capacity(points.len());
+    for (i, p) in points.iter().enumerate() {
+        if inside(p) {
+            kept.push(i);
+        }
+    }
+    Ok(kept)
 }
 
 /// Indices (ascending) of a uniformly random subset of `k` of `0..n` (all of them if

@@ -98,18 +98,15 @@ impl DenoisePipeline {
         let t = Instant::now();
         let c = &self.config.crop;
         let kept = crop_indices(points, c.min_m, c.max_m)?;
-        let cropped = select(points, &kept);
         report.time[0] = t.elapsed();
-        report.points_after[0] = cropped.len();
+        report.points_after[0] = kept.len();
 
+        // The subset is drawn among the cropped points and taken from the input directly
+        // (the cropped cloud itself is never copied).
         let t = Instant::now();
         let d = &self.config.downsample;
-        let sub = random_subset(cropped.len(), d.max_points, d.seed);
-        let down = if sub.len() == cropped.len() {
-            cropped
-        } else {
-            select(&cropped, &sub)
-        };
+        let sub = random_subset(kept.len(), d.max_points, d.seed);
+        let down: Vec<Point3> = sub.iter().map(|&j| points[kept[j]]).collect();
         report.time[1] = t.elapsed();
         report.points_after[1] = down.len();
         self.denoise_downsampled(&down, tracked_centroid, report)
