@@ -12,10 +12,12 @@
 //! search; every other point is counted exactly as in the standalone stage, so the results
 //! are the standalone stages' (which the tests check).
 //!
-//! Rounding. `b` bounds the exact (real) k-th distance, and is within a few units in the
-//! last place of it for exact answers. The stages compare the *computed* `dist2` with r²,
-//! which exceeds the exact squared distance by at most about 6·2⁻⁵³ relatively. So the
-//! k points are surely within r when `b² (1 + 10⁻⁹) < r²`: the margin is far above both.
+//! Rounding. `b` bounds the exact (real) k-th distance from above for f32 answers; for
+//! exact answers it is the root of the computed k-th squared distance, which may lie a
+//! few units in the last place below the exact one. The stages compare the *computed*
+//! `dist2` with r², which exceeds the exact squared distance by at most about 6·2⁻⁵³
+//! relatively. So the k points are surely within r when `b² (1 + 10⁻⁹) < r²`: the margin
+//! is far above both.
 
 use super::Point3;
 use super::grid::Grid;

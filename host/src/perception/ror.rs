@@ -52,7 +52,9 @@ impl RadiusOutlierFilter {
             });
         }
         let search = RadiusSearch::build(points, radius_m, "ror radius_m", &mut self.grid)?;
-        let need = min_points + 1;
+        // "More than min_points": at least min_points + 1 (none can have more than
+        // usize::MAX neighbours, so the saturation keeps nothing, as it should).
+        let need = min_points.saturating_add(1);
         match bounds {
             Some(b) => b.surely_at_least(
                 &self.grid,

@@ -139,11 +139,16 @@ impl Components {
         if r < 2 {
             return;
         }
-        let Some(largest) = self.largest() else {
+        // A cell of the largest component: its root, not a fixed root id, tells the
+        // component (a lower-index fragment that joins it becomes the root).
+        let Some(member) = self.largest() else {
             return;
         };
         for (ai, a) in g.cells.iter().enumerate() {
-            if !self.has_core[ai] || root(&mut self.parent, ai as u32) == largest {
+            if !self.has_core[ai] {
+                continue;
+            }
+            if root(&mut self.parent, ai as u32) == root(&mut self.parent, member) {
                 continue;
             }
             let c = a.c;
@@ -164,7 +169,8 @@ impl Components {
         }
     }
 
-    /// The root of the component with the most cells, if any cell holds a core.
+    /// The root of the component with the most cells (one of its cells), if any cell
+    /// holds a core.
     fn largest(&mut self) -> Option<u32> {
         let mut cells_of_root = vec![0u32; self.parent.len()];
         let mut best: Option<(u32, u32)> = None;
@@ -189,12 +195,15 @@ fn cells_linked(g: &Grid, core: &[bool], search: &RadiusSearch, a: usize, b: usi
     let (ca, cb) = (g.cells[a], g.cells[b]);
     let lo: [f64; 3] = std::array::from_fn(|k| g.cell_lo(cb.c[k], k));
     let hi: [f64; 3] = std::array::from_fn(|k| g.cell_lo(cb.c[k] + 1, k));
-    let margin = 1e-9 * g.h;
     for s in ca.start as usize..ca.end as usize {
         if !core[s] {
             continue;
         }
         let p = g.point(s);
+        // The box edges are rounded sums of the origin and cell multiples: the margin
+        // covers that rounding at any coordinate size, as the radius search's does.
+        let size = p[0].abs().max(p[1].abs()).max(p[2].abs());
+        let margin = 1e-9 * g.h + 8.0 * f64::EPSILON * size;
         let mut lb = 0.0;
         for k in 0..3 {
             let gap = (lo[k] - p[k]).max(p[k] - hi[k]).max(0.0) - margin;

@@ -376,6 +376,55 @@ mod tests {
         }
     }
 
+    /// Labelling on a grid over more points, with the others marked dead, equals DBSCAN
+    /// on the alive points alone: dead points count for nothing (a cell with enough
+    /// points only when the dead are counted is not all core), and get -1.
+    #[test]
+    fn alive_points_on_a_larger_grid() {
+        let mut r = crate::rng::Rng::seed_from_u64(8);
+        let mut pts = Vec::new();
+        for c in [[0.0, 0.0, 0.0], [0.04, 0.0, 0.0], [0.0, 0.03, 0.01]] {
+            for _ in 0..200 {
+                pts.push([
+                    c[0] + r.normal() * 0.004,
+                    c[1] + r.normal() * 0.004,
+                    c[2] + r.normal() * 0.004,
+                ]);
+            }
+        }
+        // A tight clump of 12 in one cell: 8 of them dead, so it is not a cluster.
+        for i in 0..12 {
+            pts.push([0.2 + 1e-5 * i as f64, 0.2, 0.2]);
+        }
+        let alive: Vec<bool> = (0..pts.len())
+            .map(|i| if i >= 600 { i >= 608 } else { i % 3 != 1 })
+            .collect();
+        let alive_pts: Vec<Point3> = pts
+            .iter()
+            .zip(&alive)
+            .filter(|(_, a)| **a)
+            .map(|(p, _)| *p)
+            .collect();
+        let mut grid = Grid::default();
+        let search = RadiusSearch::build(&pts, 0.01, "eps", &mut grid).unwrap();
+        let alive_sorted: Vec<bool> = grid.orig.iter().map(|&o| alive[o as usize]).collect();
+        for m in [4, 8, 10] {
+            let all = Dbscan::default()
+                .run_on_grid(&grid, &search, &alive_sorted, m, None)
+                .unwrap();
+            let got: Vec<i32> = all
+                .iter()
+                .zip(&alive)
+                .filter(|(_, a)| **a)
+                .map(|(l, _)| *l)
+                .collect();
+            assert_eq!(got, reference(&alive_pts, 0.01, m), "min {m}");
+            assert!(all.iter().zip(&alive).all(|(l, a)| *a || *l == -1));
+            // The clump's 4 alive points are a cluster for 4, noise for more.
+            assert_eq!(all[611] >= 0, m <= 4, "min {m}");
+        }
+    }
+
     #[test]
     fn open3d_crafted_clusters() {
         let tiny = |n| vec![[0.0; 3]; n];
