@@ -21,6 +21,7 @@ use super::crop::{crop_indices, random_subset, select};
 use super::dbscan::{Dbscan, largest_cluster, nearest_cluster};
 use super::error::FilterError;
 use super::fps::FarthestPointSampler;
+use super::radius::RadiusSearch;
 use super::ror::RadiusOutlierFilter;
 use super::sor::StatisticalOutlierFilter;
 
@@ -124,7 +125,6 @@ impl DenoisePipeline {
         // Copies of the stage parameters, so that the stages can borrow `self` mutably.
         let PerceptionConfig {
             sor,
-            ror,
             dbscan: db,
             fps,
             ..
@@ -149,74 +149,7 @@ impl DenoisePipeline {
             alive[i] = true;
         }
 
-        let t = Instant::now();
-        let after_sor = select(points, &kept);
-        self.split_by(points, &alive);
-        let bounds = KthBounds {
-            k,
-            kth_m: &self.stage_kth_m,
-            removed: &self.removed,
-        };
-        let kept_ror =
-            self.ror
-                .run_bounded(&after_sor, ror.radius_m, ror.min_points, Some(&bounds))?;
-        alive.fill(false);
-        for &j in &kept_ror {
-            alive[kept[j]] = true;
-        }
-        let after_ror = select_mask(points, &alive);
-        report.time[3] = t.elapsed();
-        report.points_after[3] = after_ror.len();
-        if after_ror.is_empty() {
-            return Err(FilterError::Empty { stage: "ror" });
-        }
-
-        let t = Instant::now();
-        // With the radius filter's radius, DBSCAN labels its kept points on its grid.
-        let shared = if db.eps_m == ror.radius_m {
-            self.ror.last_grid(&mut self.alive_sorted)
-        } else {
-            None
-        };
-        let labels = match shared {
-            Some((grid, search)) => {
-                // The bounds of the grid's points (the statistical filter's kept ones),
-                // and every point removed by either filter.
-                self.removed.clear();
-                self.removed.extend(
-                    points
-                        .iter()
-                        .zip(&alive)
-                        .filter(|(_, a)| !**a)
-                        .map(|(p, _)| *p),
-                );
-                let bounds = KthBounds {
-                    k,
-                    kth_m: &self.stage_kth_m,
-                    removed: &self.removed,
-                };
-                let all = self.dbscan.run_on_grid(
-                    grid,
-                    search,
-                    &self.alive_sorted,
-                    db.min_points,
-                    Some(&bounds),
-                )?;
-                // In the order of the radius filter's kept points.
-                kept_ror.iter().map(|&j| all[j]).collect()
-            }
-            None => {
-                self.split_by(points, &alive);
-                let bounds = KthBounds {
-                    k,
-                    kth_m: &self.stage_kth_m,
-                    removed: &self.removed,
-                };
-                self.dbscan
-                    .run_bounded(&after_ror, db.eps_m, db.min_points, Some(&bounds))?
-            }
-        };
-        report.time[4] = t.elapsed();
+        let (after_ror, labels) = self.radius_stages(points, &kept, &mut alive, k, &mut report)?;
         report.points_after[4] = labels.iter().filter(|&&l| l >= 0).count();
 
         let t = Instant::now();
@@ -255,6 +188,160 @@ impl DenoisePipeline {
 }
 
 impl DenoisePipeline {
+    /// The radius filter and DBSCAN after the statistical filter (which kept `kept`,
+    /// flagged in `alive`, indices of `points`): the radius filter's kept points and
+    /// their DBSCAN labels; `alive` ends as the radius filter's kept flags.
+    ///
+    /// Both count neighbours on one radius grid. When the statistical filter's own grid
+    /// has cells small enough for the radius (dense clouds), it is that grid, with the
+    /// removed points marked dead; else one grid built over the statistical filter's
+    /// kept points, which DBSCAN shares when its eps is the radius.
+    fn radius_stages(
+        &mut self,
+        points: &[Point3],
+        kept: &[usize],
+        alive: &mut [bool],
+        k: usize,
+        report: &mut StageReport,
+    ) -> Result<(Vec<Point3>, Vec<i32>), FilterError> {
+        let PerceptionConfig {
+            ror, dbscan: db, ..
+        } = self.config;
+        if db.eps_m == ror.radius_m {
+            let search = RadiusSearch::for_grid(self.sor.grid(), ror.radius_m, "ror radius_m")?;
+            if search.cell_within {
+                return self.radius_stages_on_sor_grid(points, alive, k, &search, report);
+            }
+        }
+        let t = Instant::now();
+        let after_sor = select(points, kept);
+        self.split_by(points, alive);
+        let bounds = KthBounds {
+            k,
+            kth_m: &self.stage_kth_m,
+            removed: &self.removed,
+        };
+        let kept_ror =
+            self.ror
+                .run_bounded(&after_sor, ror.radius_m, ror.min_points, Some(&bounds))?;
+        alive.fill(false);
+        for &j in &kept_ror {
+            alive[kept[j]] = true;
+        }
+        let after_ror = select_mask(points, alive);
+        report.time[3] = t.elapsed();
+        report.points_after[3] = after_ror.len();
+        if after_ror.is_empty() {
+            return Err(FilterError::Empty { stage: "ror" });
+        }
+
+        let t = Instant::now();
+        // With the radius filter's radius, DBSCAN labels its kept points on its grid.
+        let shared = if db.eps_m == ror.radius_m {
+            self.ror.last_grid(&mut self.alive_sorted)
+        } else {
+            None
+        };
+        let labels = match shared {
+            Some((grid, search)) => {
+                // The bounds of the grid's points (the statistical filter's kept ones),
+                // and every point removed by either filter.
+                unflagged(points, alive, &mut self.removed);
+                let bounds = KthBounds {
+                    k,
+                    kth_m: &self.stage_kth_m,
+                    removed: &self.removed,
+                };
+                let all = self.dbscan.run_on_grid(
+                    grid,
+                    search,
+                    &self.alive_sorted,
+                    db.min_points,
+                    Some(&bounds),
+                )?;
+                // In the order of the radius filter's kept points.
+                kept_ror.iter().map(|&j| all[j]).collect()
+            }
+            None => {
+                self.split_by(points, alive);
+                let bounds = KthBounds {
+                    k,
+                    kth_m: &self.stage_kth_m,
+                    removed: &self.removed,
+                };
+                self.dbscan
+                    .run_bounded(&after_ror, db.eps_m, db.min_points, Some(&bounds))?
+            }
+        };
+        report.time[4] = t.elapsed();
+        Ok((after_ror, labels))
+    }
+
+    /// [`Self::radius_stages`] on the statistical filter's grid.
+    fn radius_stages_on_sor_grid(
+        &mut self,
+        points: &[Point3],
+        alive: &mut [bool],
+        k: usize,
+        search: &RadiusSearch,
+        report: &mut StageReport,
+    ) -> Result<(Vec<Point3>, Vec<i32>), FilterError> {
+        let PerceptionConfig {
+            ror, dbscan: db, ..
+        } = self.config;
+        let t = Instant::now();
+        let grid = self.sor.grid();
+        unflagged(points, alive, &mut self.removed);
+        self.alive_sorted.clear();
+        self.alive_sorted
+            .extend(grid.orig.iter().map(|&o| alive[o as usize]));
+        let bounds = KthBounds {
+            k,
+            kth_m: &self.kth_m,
+            removed: &self.removed,
+        };
+        let keep = self.ror.run_on_grid(
+            grid,
+            search,
+            &self.alive_sorted,
+            ror.min_points,
+            Some(&bounds),
+        )?;
+        alive.copy_from_slice(keep);
+        let after_ror = select_mask(points, alive);
+        report.time[3] = t.elapsed();
+        report.points_after[3] = after_ror.len();
+        if after_ror.is_empty() {
+            return Err(FilterError::Empty { stage: "ror" });
+        }
+
+        let t = Instant::now();
+        unflagged(points, alive, &mut self.removed);
+        self.alive_sorted.clear();
+        self.alive_sorted
+            .extend(grid.orig.iter().map(|&o| alive[o as usize]));
+        let bounds = KthBounds {
+            k,
+            kth_m: &self.kth_m,
+            removed: &self.removed,
+        };
+        let all = self.dbscan.run_on_grid(
+            grid,
+            search,
+            &self.alive_sorted,
+            db.min_points,
+            Some(&bounds),
+        )?;
+        let labels = all
+            .iter()
+            .zip(alive.iter())
+            .filter(|(_, a)| **a)
+            .map(|(l, _)| *l)
+            .collect();
+        report.time[4] = t.elapsed();
+        Ok((after_ror, labels))
+    }
+
     /// Splits the statistical filter's input by `alive`: the k-th distance bounds of the
     /// alive points (in order) into `stage_kth_m`, the other points into `removed`.
     fn split_by(&mut self, points: &[Point3], alive: &[bool]) {
@@ -268,6 +355,18 @@ impl DenoisePipeline {
             }
         }
     }
+}
+
+/// The points of `points` not flagged in `alive`, into `out`.
+fn unflagged(points: &[Point3], alive: &[bool], out: &mut Vec<Point3>) {
+    out.clear();
+    out.extend(
+        points
+            .iter()
+            .zip(alive)
+            .filter(|(_, a)| !**a)
+            .map(|(p, _)| *p),
+    );
 }
 
 /// Points of `points` whose flag is set, in order.
@@ -315,7 +414,12 @@ mod tests {
         let pts = noisy_box(1);
         let cfg = PerceptionConfig::default();
         let mut p = DenoisePipeline::new(&cfg).unwrap();
+        let wall = Instant::now();
         let a = p.run(&pts, None).unwrap();
+        // The stages are consecutive intervals of the run: their times add up to no more
+        // than its wall time (a stage timed from an earlier start would not).
+        let staged: Duration = a.report.time.iter().sum();
+        assert!(staged <= wall.elapsed(), "{:?}", a.report.time);
         assert_eq!(a.points.len(), 512);
         for q in &a.points {
             assert!((q[0] - 0.5).abs() < 0.04 && q[1].abs() < 0.04 && (q[2] - 0.03).abs() < 0.04);
@@ -356,6 +460,8 @@ mod tests {
         use crate::perception::{
             dbscan::dbscan, ror::radius_outlier_removal, sor::statistical_outlier_removal,
         };
+        // Runs on a radius grid of their own, and on the statistical filter's grid.
+        let mut paths = [0; 2];
         for seed in 0..4 {
             let mut pts = noisy_box(seed);
             // a second, sparser object and a thin bridge make several clusters and borders
@@ -397,6 +503,11 @@ mod tests {
                 let out = p
                     .denoise_downsampled(&ds, None, StageReport::default())
                     .unwrap();
+                let on_sor_grid = eps == rr
+                    && RadiusSearch::for_grid(p.sor.grid(), rr, "r")
+                        .unwrap()
+                        .cell_within;
+                paths[usize::from(on_sor_grid)] += 1;
                 assert_eq!(
                     out.report.points_after[3],
                     ror.len(),
@@ -419,6 +530,7 @@ mod tests {
                 assert_eq!(out.points, expected, "seed {seed} eps {eps}");
             }
         }
+        assert!(paths[0] > 0 && paths[1] > 0, "both paths ran: {paths:?}");
     }
 
     #[test]

@@ -16,6 +16,23 @@ const CELL_MARGIN: f64 = 1e-6;
 /// Relative margin on row lower bounds (see [`RadiusSearch::rows`]).
 const BOUND_MARGIN: f64 = 1e-9;
 
+/// The cell side (metres) at which all points of a cell are within `radius` of each
+/// other: `radius / √3`, shrunk by a margin far above rounding.
+pub(crate) fn cell_size(radius: f64) -> f64 {
+    radius / 3f64.sqrt() * (1.0 - CELL_MARGIN)
+}
+
+fn check(radius: f64, name: &'static str) -> Result<(), FilterError> {
+    if radius.is_finite() && radius > 0.0 {
+        Ok(())
+    } else {
+        Err(FilterError::InvalidParameter {
+            name,
+            reason: format!("must be finite and > 0, got {radius}"),
+        })
+    }
+}
+
 /// A validated radius and the derived grid parameters.
 #[derive(Debug, Clone)]
 pub(crate) struct RadiusSearch {
@@ -36,16 +53,16 @@ impl RadiusSearch {
         name: &'static str,
         grid: &mut Grid,
     ) -> Result<Self, FilterError> {
-        if !(radius.is_finite() && radius > 0.0) {
-            return Err(FilterError::InvalidParameter {
-                name,
-                reason: format!("must be finite and > 0, got {radius}"),
-            });
-        }
-        let h = radius / 3f64.sqrt() * (1.0 - CELL_MARGIN);
-        grid.build(points, h)?;
-        // The grid may be coarser than asked (huge extents): then the shortcut is off.
-        let cell_within = grid.h <= h;
+        check(radius, name)?;
+        grid.build(points, cell_size(radius))?;
+        Self::for_grid(grid, radius, name)
+    }
+
+    /// The search of `radius` on an existing grid of any cell size. The cell shortcut
+    /// holds when the grid's cells are at most [`cell_size`]`(radius)`.
+    pub fn for_grid(grid: &Grid, radius: f64, name: &'static str) -> Result<Self, FilterError> {
+        check(radius, name)?;
+        let cell_within = grid.h <= cell_size(radius);
         let reach = (radius / grid.h * (1.0 + BOUND_MARGIN)).floor() as i64 + 1;
         let mut rows = Vec::new();
         for dz in -reach..=reach {

@@ -70,6 +70,11 @@ impl StatisticalOutlierFilter {
         Ok(keep_by_threshold(&self.avg, std_ratio))
     }
 
+    /// The grid of the last run (over its input points, by their indices).
+    pub(crate) fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
     /// After [`Self::run`] on `n` points: `out[i]` bounds input point `i`'s distance to its
     /// `min(neighbors, n)`-th nearest (metres, itself included) from above, up to the
     /// rounding [`super::count_bounds`] allows for; infinite where not known.
