@@ -8,7 +8,9 @@
 //! points all lie within r, so at least `k − m` points of the stage's input do, where `m`
 //! counts the points the earlier stages removed that lie within r. Removed points are few
 //! (outliers, a few dozen of 8192), so `m` is found by one radius search around each of
-//! them on the stage's own grid. A point whose bound reaches `need` is decided without a
+//! them on the stage's grid (a grid of the stage's input, or one that also holds the
+//! removed points as dead ones: each then counts once more, against itself, which only
+//! weakens its own bound, never read). A point whose bound reaches `need` is decided without a
 //! search; every other point is counted exactly as in the standalone stage, so the results
 //! are the standalone stages' (which the tests check).
 //!
@@ -31,10 +33,12 @@ const MARGIN: f64 = 1e-9;
 pub(crate) struct KthBounds<'a> {
     /// The k of the bounds: `min(neighbours, points in the statistical filter's input)`.
     pub k: usize,
-    /// Per point of the stage's input: an upper bound of the distance (metres) to its k-th
-    /// nearest in the statistical filter's input (itself included); infinite if unknown.
+    /// Per point of the stage's grid (by its original index): an upper bound of the
+    /// distance (metres) to its k-th nearest in the statistical filter's input (itself
+    /// included); infinite if unknown.
     pub kth_m: &'a [f64],
-    /// The statistical filter's input points that are not in the stage's input.
+    /// The statistical filter's input points that are not in the stage's input (on a
+    /// grid that holds them too, they are its dead points).
     pub removed: &'a [Point3],
 }
 

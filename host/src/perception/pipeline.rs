@@ -21,9 +21,13 @@ use super::crop::{crop_indices, random_subset, select};
 use super::dbscan::{Dbscan, largest_cluster, nearest_cluster};
 use super::error::FilterError;
 use super::fps::FarthestPointSampler;
-use super::radius::RadiusSearch;
+use super::radius::{RadiusSearch, cell_size};
 use super::ror::RadiusOutlierFilter;
 use super::sor::StatisticalOutlierFilter;
+
+/// The statistical filter's grid serves the radius stages when its cells are between
+/// this fraction and all of the radius's cell size (a search reach of at most 4 cells).
+const SOR_GRID_MIN_CELL: f64 = 0.5;
 
 /// Names of the timed stages, in order.
 pub const STAGES: [&str; 7] = [
@@ -67,7 +71,7 @@ pub struct DenoisePipeline {
     /// The same bounds for the current stage's input, and the points removed before it.
     stage_kth_m: Vec<f64>,
     removed: Vec<Point3>,
-    /// Per sorted point of the radius filter's grid: kept by it.
+    /// Per sorted point of the grid the radius stages run on: alive for the stage.
     alive_sorted: Vec<bool>,
 }
 
@@ -207,11 +211,12 @@ impl DenoisePipeline {
         let PerceptionConfig {
             ror, dbscan: db, ..
         } = self.config;
-        if db.eps_m == ror.radius_m {
-            let search = RadiusSearch::for_grid(self.sor.grid(), ror.radius_m, "ror radius_m")?;
-            if search.cell_within {
-                return self.radius_stages_on_sor_grid(points, alive, k, &search, report);
-            }
+        // The statistical filter's cells must be small enough for the shortcut, and not
+        // much smaller: the search's reach grows as r / h (a thin or near-coincident
+        // cloud has tiny kNN cells).
+        let (h, cell) = (self.sor.grid().h, cell_size(ror.radius_m));
+        if db.eps_m == ror.radius_m && h <= cell && h >= SOR_GRID_MIN_CELL * cell {
+            return self.radius_stages_on_sor_grid(points, alive, k, report);
         }
         let t = Instant::now();
         let after_sor = select(points, kept);
@@ -283,7 +288,6 @@ impl DenoisePipeline {
         points: &[Point3],
         alive: &mut [bool],
         k: usize,
-        search: &RadiusSearch,
         report: &mut StageReport,
     ) -> Result<(Vec<Point3>, Vec<i32>), FilterError> {
         let PerceptionConfig {
@@ -291,6 +295,7 @@ impl DenoisePipeline {
         } = self.config;
         let t = Instant::now();
         let grid = self.sor.grid();
+        let search = &RadiusSearch::for_grid(grid, ror.radius_m, "ror radius_m")?;
         unflagged(points, alive, &mut self.removed);
         self.alive_sorted.clear();
         self.alive_sorted
@@ -451,6 +456,73 @@ mod tests {
             .collect();
         let out = p.run(&blob, None).unwrap();
         assert!(out.points.len() <= 200 && out.points.len() > 150);
+    }
+
+    /// The standalone stages after the downsample, composed as the pipeline runs them.
+    fn standalone(ds: &[Point3], cfg: &PerceptionConfig) -> Result<Vec<Point3>, FilterError> {
+        use crate::perception::{
+            dbscan::dbscan, ror::radius_outlier_removal, sor::statistical_outlier_removal,
+        };
+        let (s, r, d) = (cfg.sor, cfg.ror, cfg.dbscan);
+        let sor = select(
+            ds,
+            &statistical_outlier_removal(ds, s.neighbors, s.std_ratio)?,
+        );
+        if sor.is_empty() {
+            return Err(FilterError::Empty { stage: "sor" });
+        }
+        let ror = select(
+            &sor,
+            &radius_outlier_removal(&sor, r.radius_m, r.min_points)?,
+        );
+        if ror.is_empty() {
+            return Err(FilterError::Empty { stage: "ror" });
+        }
+        let labels = dbscan(&ror, d.eps_m, d.min_points)?;
+        let best = largest_cluster(&labels).ok_or(FilterError::Empty { stage: "dbscan" })?;
+        let cluster: Vec<Point3> = ror
+            .iter()
+            .zip(&labels)
+            .filter(|(_, l)| **l == best)
+            .map(|(q, _)| *q)
+            .collect();
+        if cluster.len() <= cfg.fps.points {
+            return Ok(cluster);
+        }
+        let mut idx = FarthestPointSampler::default().sample(&cluster, cfg.fps.points, 0)?;
+        idx.sort_unstable();
+        Ok(select(&cluster, &idx))
+    }
+
+    /// Thin and nearly coincident clouds have tiny kNN cells: the radius stages must not
+    /// run on that grid (its reach would be millions of cells), and the results are the
+    /// standalone stages'.
+    #[test]
+    fn thin_and_coincident_clouds_match_the_standalone_stages() {
+        let line: Vec<Point3> = (0..10)
+            .map(|i| [0.5 + i as f64 * 1e-6, 0.0, 0.03])
+            .collect();
+        let mut r = crate::rng::Rng::seed_from_u64(6);
+        let patch: Vec<Point3> = (0..50)
+            .map(|_| [0.5 + r.next_f64() * 0.002, r.next_f64() * 0.0015, 0.03])
+            .collect();
+        let blob: Vec<Point3> = (0..300)
+            .map(|_| {
+                [
+                    0.5 + r.normal() * 1e-4,
+                    r.normal() * 1e-4,
+                    0.03 + r.normal() * 1e-4,
+                ]
+            })
+            .collect();
+        let cfg = PerceptionConfig::default();
+        for (name, cloud) in [("line", &line), ("patch", &patch), ("blob", &blob)] {
+            let mut p = DenoisePipeline::new(&cfg).unwrap();
+            let got = p
+                .denoise_downsampled(cloud, None, StageReport::default())
+                .map(|o| o.points);
+            assert_eq!(got, standalone(cloud, &cfg), "{name}");
+        }
     }
 
     /// The pipeline's counts decided by the statistical filter's k-th distances must give

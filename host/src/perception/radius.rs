@@ -2,10 +2,12 @@
 //!
 //! A point `p` is a neighbour of `q` iff `dist2(p, q) < r²` (**strict**, as nanoflann's
 //! radius search in Open3D), computed with [`dist2`]'s summation order; `q` is its own
-//! neighbour. The grid's cell side is `r / √3` shrunk by a small margin, so that all points
-//! of one cell are neighbours of each other: a cell holding enough points settles all of
-//! them without a single distance, and other points stop counting as soon as they have
-//! enough.
+//! neighbour. A grid built for the radius has cells of side `r / √3` shrunk by a small
+//! margin ([`cell_size`]), so that all points of one cell are neighbours of each other: a
+//! cell holding enough points settles all of them without a single distance, and other
+//! points stop counting as soon as they have enough. The search also runs on other grids
+//! ([`RadiusSearch::for_grid`], the pipeline's statistical-filter grid): the shortcut then
+//! holds only if their cells are no larger.
 
 use super::Point3;
 use super::error::FilterError;
@@ -58,8 +60,10 @@ impl RadiusSearch {
         Self::for_grid(grid, radius, name)
     }
 
-    /// The search of `radius` on an existing grid of any cell size. The cell shortcut
-    /// holds when the grid's cells are at most [`cell_size`]`(radius)`.
+    /// The search of `radius` on an existing grid. The cell shortcut holds when the
+    /// grid's cells are at most [`cell_size`]`(radius)`. The reach, and the
+    /// `(2·reach + 1)²` rows of every query, grow as `radius / h`: callers keep `h`
+    /// within a small factor of [`cell_size`].
     pub fn for_grid(grid: &Grid, radius: f64, name: &'static str) -> Result<Self, FilterError> {
         check(radius, name)?;
         let cell_within = grid.h <= cell_size(radius);

@@ -12,7 +12,7 @@
 //! - Cells farther apart (up to the search reach) only matter between two different
 //!   components, one of which is not the largest. So only the cells outside the largest
 //!   component test their farther cells, in both directions: on an object cloud that is a
-//!   few noise cells instead of every cell's 5×5×5 neighbourhood.
+//!   few noise cells instead of every cell's (2·reach + 1)³ neighbourhood.
 //!
 //! Without the shortcut (a grid coarser than asked, for clouds of enormous extent) a
 //! cell's cores need not be linked, and every core is unioned with its core neighbours.
