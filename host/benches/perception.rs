@@ -215,6 +215,28 @@ fn identical(name: &str, ours: &[i64], theirs: &[i64]) {
     );
 }
 
+/// The pipeline on `raw` `reps` times: (median, min) in ms, and each stage's minimum.
+fn time_pipeline(
+    cfg: &PerceptionConfig,
+    raw: &[Point3],
+    reps: usize,
+) -> Result<((f64, f64), String)> {
+    let mut pipe = DenoisePipeline::new(cfg)?;
+    let mut stage_min = [f64::INFINITY; 7];
+    let t = time(reps, || {
+        let rep = pipe.run(raw, None).unwrap().report;
+        for (m, d) in stage_min.iter_mut().zip(rep.time) {
+            *m = m.min(d.as_secs_f64() * 1e3);
+        }
+    });
+    let stages: Vec<String> = STAGES
+        .iter()
+        .zip(stage_min)
+        .map(|(s, m)| format!("{s} {m:.3}"))
+        .collect();
+    Ok((t, stages.join(", ")))
+}
+
 /// Quick A/B modes for one kernel alone on both objects (no reference, no other rows):
 /// `DEXMULTI_BENCH_SOR_ONLY`, `_DBSCAN_ONLY`, `_FPS_ONLY`, `_CONTACT_ONLY` or
 /// `_PIPELINE_ONLY` (the whole pipeline with its stage minima) `=<repetitions>`. Returns
@@ -240,23 +262,8 @@ fn quick_mode(data: &Path) -> Result<bool> {
         let cfg = PerceptionConfig::default();
         for o in ["A", "B"] {
             let raw = points(data, &format!("obj{o}_raw"))?;
-            let mut pipe = DenoisePipeline::new(&cfg)?;
-            let mut stage_min = [f64::INFINITY; 7];
-            let (med, min) = time(reps, || {
-                let rep = pipe.run(&raw, None).unwrap().report;
-                for (m, d) in stage_min.iter_mut().zip(rep.time) {
-                    *m = m.min(d.as_secs_f64() * 1e3);
-                }
-            });
-            let stages: Vec<String> = STAGES
-                .iter()
-                .zip(stage_min)
-                .map(|(s, m)| format!("{s} {m:.3}"))
-                .collect();
-            println!(
-                "pipeline {o}: median {med:.3} ms, min {min:.3} ms; stage minima {}",
-                stages.join(", ")
-            );
+            let ((med, min), stages) = time_pipeline(&cfg, &raw, reps)?;
+            println!("pipeline {o}: median {med:.3} ms, min {min:.3} ms; stage minima {stages}");
         }
         return Ok(true);
     }
@@ -334,29 +341,14 @@ fn main() -> Result<()> {
         let dbin = points(&data, &format!("obj{o}_dbscan_in"))?;
         let clean = points(&data, &format!("obj{o}_clean"))?;
 
-        let mut pipe = DenoisePipeline::new(&cfg)?;
-        let mut stage_min = [f64::INFINITY; 7];
-        let t = time(REPS, || {
-            let rep = pipe.run(&raw, None).unwrap().report;
-            for (m, d) in stage_min.iter_mut().zip(rep.time) {
-                *m = m.min(d.as_secs_f64() * 1e3);
-            }
-        });
+        let (t, stages) = time_pipeline(&cfg, &raw, REPS)?;
         ratio_line(
             &format!("pipeline {o} (masked cloud -> 512)"),
             t,
             r(&format!("open3d.pipeline_{o}")),
             "<= 2 ms, >= 40x",
         );
-        let stages: Vec<String> = STAGES
-            .iter()
-            .zip(stage_min)
-            .map(|(s, m)| format!("{s} {m:.3}"))
-            .collect();
-        println!(
-            "    stage minima inside the pipeline: {}",
-            stages.join(", ")
-        );
+        println!("    stage minima inside the pipeline: {stages}");
 
         let mut sor = StatisticalOutlierFilter::default();
         ratio_line(

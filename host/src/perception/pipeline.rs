@@ -21,6 +21,7 @@ use super::crop::{crop_indices, random_subset, select};
 use super::dbscan::{Dbscan, largest_cluster, nearest_cluster};
 use super::error::FilterError;
 use super::fps::FarthestPointSampler;
+use super::grid::Grid;
 use super::radius::{RadiusSearch, cell_size};
 use super::ror::RadiusOutlierFilter;
 use super::sor::StatisticalOutlierFilter;
@@ -296,10 +297,13 @@ impl DenoisePipeline {
         let t = Instant::now();
         let grid = self.sor.grid();
         let search = &RadiusSearch::for_grid(grid, ror.radius_m, "ror radius_m")?;
-        unflagged(points, alive, &mut self.removed);
-        self.alive_sorted.clear();
-        self.alive_sorted
-            .extend(grid.orig.iter().map(|&o| alive[o as usize]));
+        stage_flags(
+            points,
+            grid,
+            alive,
+            &mut self.removed,
+            &mut self.alive_sorted,
+        );
         let bounds = KthBounds {
             k,
             kth_m: &self.kth_m,
@@ -321,10 +325,13 @@ impl DenoisePipeline {
         }
 
         let t = Instant::now();
-        unflagged(points, alive, &mut self.removed);
-        self.alive_sorted.clear();
-        self.alive_sorted
-            .extend(grid.orig.iter().map(|&o| alive[o as usize]));
+        stage_flags(
+            points,
+            grid,
+            alive,
+            &mut self.removed,
+            &mut self.alive_sorted,
+        );
         let bounds = KthBounds {
             k,
             kth_m: &self.kth_m,
@@ -372,6 +379,20 @@ fn unflagged(points: &[Point3], alive: &[bool], out: &mut Vec<Point3>) {
             .filter(|(_, a)| !**a)
             .map(|(p, _)| *p),
     );
+}
+
+/// For a stage on `grid` (over all of `points`): the points not flagged in `alive` into
+/// `removed`, and the flags in the grid's sorted order into `alive_sorted`.
+fn stage_flags(
+    points: &[Point3],
+    grid: &Grid,
+    alive: &[bool],
+    removed: &mut Vec<Point3>,
+    alive_sorted: &mut Vec<bool>,
+) {
+    unflagged(points, alive, removed);
+    alive_sorted.clear();
+    alive_sorted.extend(grid.orig.iter().map(|&o| alive[o as usize]));
 }
 
 /// Points of `points` whose flag is set, in order.
