@@ -2,8 +2,9 @@
 //! gathered f32 block: one pass of squared distances with two counts, counts, the
 //! largest value with its multiplicity, and the sum of roots.
 //!
-//! They use `glam::Vec4` (SSE2 in the x86-64 baseline, no `unsafe`) in steps of four
-//! registers, with independent accumulators: left to LLVM, the same loops were either
+//! They use `glam::Vec4` (SSE2 in the x86-64 baseline, no `unsafe`), and integer counts
+//! through `safe_arch`'s safe SSE2 wrappers, in steps of four registers, with independent
+//! accumulators: left to LLVM, the same loops were either
 //! scalar (float reductions are not reassociated) or vectorised across chunks with
 //! transposes and spills. The arithmetic is lane-wise IEEE f32, in the scalar order, so
 //! the error analysis of the sums holds.
@@ -25,7 +26,7 @@ impl Block32 {
     pub fn pass_counts<const N: usize>(&mut self, q: [f32; 3], ts: [f32; N]) -> [usize; N] {
         let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
         let ts = ts.map(Vec4::splat);
-        let mut cs = [Vec4::ZERO; N];
+        let mut cs = [Counts::zero(); N];
         // From the window's start; `d` has the window's length.
         let s = self.start;
         let pts = self.x[s..]
@@ -45,34 +46,32 @@ impl Block32 {
                 v.write_to_slice(&mut ds[j * SSE..(j + 1) * SSE]);
             }
             for (c, &t) in cs.iter_mut().zip(&ts) {
-                *c += ones(d, t);
+                c.add_at_most(d, t);
             }
         }
-        cs.map(lanes_count)
+        cs.map(Counts::total)
     }
 
     /// Number of the last pass's distances at most `t`.
     #[inline]
     pub fn count4(&self, t: f32) -> usize {
         let t = Vec4::splat(t);
-        let mut c = Vec4::ZERO;
+        let mut c = Counts::zero();
         for ds in self.d.chunks_exact(WIDE) {
-            c += ones(load4(ds), t);
+            c.add_at_most(load4(ds), t);
         }
-        lanes_count(c)
+        c.total()
     }
 
     /// Number of the last pass's distances equal to `v`.
     #[inline]
     pub fn count_equal(&self, v: f32) -> usize {
         let v = Vec4::splat(v);
-        let mut c = Vec4::ZERO;
+        let mut c = Counts::zero();
         for ds in self.d.chunks_exact(WIDE) {
-            let d = load4(ds);
-            let one = |x: Vec4| Vec4::select(x.cmpeq(v), Vec4::ONE, Vec4::ZERO);
-            c += (one(d[0]) + one(d[1])) + (one(d[2]) + one(d[3]));
+            c.add_equal(load4(ds), v);
         }
-        lanes_count(c)
+        c.total()
     }
 
     /// Largest of the last pass's distances at most `t` (0 if none).
@@ -113,16 +112,70 @@ fn load4(ds: &[f32]) -> [Vec4; 4] {
     std::array::from_fn(|j| Vec4::from_slice(&ds[j * SSE..(j + 1) * SSE]))
 }
 
-/// Per lane, how many of the four registers are at most `t` (as f32).
-#[inline(always)]
-fn ones(d: [Vec4; 4], t: Vec4) -> Vec4 {
-    let one = |x: Vec4| Vec4::select(x.cmple(t), Vec4::ONE, Vec4::ZERO);
-    (one(d[0]) + one(d[1])) + (one(d[2]) + one(d[3]))
+/// Per-lane counts of the values passing a comparison. On x86-64 they are integer lanes
+/// from which each compare mask (all ones, −1) is subtracted: SSE2 `paddd`/`psubd`
+/// through `safe_arch`'s safe wrappers, two instructions a register fewer than masking
+/// 1.0 into f32 lanes and a one-cycle add chain (SOR A 1.92 → 1.76 ms). Elsewhere, f32
+/// lanes of 1.0 (exact below 2²⁴ values; only counts near k decide anything).
+#[derive(Clone, Copy)]
+struct Counts(
+    #[cfg(target_arch = "x86_64")] safe_arch::m128i,
+    #[cfg(not(target_arch = "x86_64"))] Vec4,
+);
+
+#[cfg(target_arch = "x86_64")]
+impl Counts {
+    #[inline(always)]
+    fn zero() -> Self {
+        Self(safe_arch::zeroed_m128i())
+    }
+
+    /// Subtracts the four compare masks (−1 per true lane).
+    #[inline(always)]
+    fn sub_masks(&mut self, m: [glam::BVec4A; 4]) {
+        use safe_arch::{add_i32_m128i, cast_to_m128i_from_m128, m128, sub_i32_m128i};
+        let m = m.map(|b| cast_to_m128i_from_m128(m128(b.into())));
+        let s = add_i32_m128i(add_i32_m128i(m[0], m[1]), add_i32_m128i(m[2], m[3]));
+        self.0 = sub_i32_m128i(self.0, s);
+    }
+
+    #[inline(always)]
+    fn total(self) -> usize {
+        let lanes: [i32; 4] = self.0.into();
+        lanes.iter().map(|&c| c.unsigned_abs() as usize).sum()
+    }
 }
 
-/// Total of f32 lane counts: exact below 2²⁴ points, and only counts near k (far below)
-/// decide anything.
-#[inline(always)]
-fn lanes_count(c: Vec4) -> usize {
-    c.element_sum() as usize
+#[cfg(not(target_arch = "x86_64"))]
+impl Counts {
+    #[inline(always)]
+    fn zero() -> Self {
+        Self(Vec4::ZERO)
+    }
+
+    /// Adds 1.0 per true lane of the four masks.
+    #[inline(always)]
+    fn sub_masks(&mut self, m: [glam::BVec4A; 4]) {
+        let one = |b| Vec4::select(b, Vec4::ONE, Vec4::ZERO);
+        self.0 += (one(m[0]) + one(m[1])) + (one(m[2]) + one(m[3]));
+    }
+
+    #[inline(always)]
+    fn total(self) -> usize {
+        self.0.element_sum() as usize
+    }
+}
+
+impl Counts {
+    /// Adds, per lane, how many of the four registers are at most `t`.
+    #[inline(always)]
+    fn add_at_most(&mut self, d: [Vec4; 4], t: Vec4) {
+        self.sub_masks(d.map(|x| x.cmple(t)));
+    }
+
+    /// Adds, per lane, how many of the four registers equal `v`.
+    #[inline(always)]
+    fn add_equal(&mut self, d: [Vec4; 4], v: Vec4) {
+        self.sub_masks(d.map(|x| x.cmpeq(v)));
+    }
 }
