@@ -61,6 +61,8 @@ pub(super) struct Block32 {
     generation: u64,
     /// f32 squared distances of the last pass.
     d: Vec<f32>,
+    /// Their f32 square roots (the sums' passes only).
+    roots: Vec<f32>,
     /// Scratch of the compaction: one bit per lane, and the kept lanes.
     masks: Vec<u8>,
     idx: Vec<u32>,
@@ -172,6 +174,7 @@ impl Block32 {
         }
         self.pos.resize(padded, 0);
         self.d.resize(padded, 0.0);
+        self.roots.resize(padded, 0.0);
         self.masks.resize(padded / LANES, 0);
         self.idx.resize(padded, 0);
         self.set_bound(grid, (reach as f64 + 0.5) * grid.h);
@@ -209,6 +212,7 @@ impl Block32 {
         }
         self.pos.clear();
         self.d.resize(padded, 0.0);
+        self.roots.resize(padded, 0.0);
         self.len = total;
         self.set_bound_around(grid, rel, c, reach as f64);
     }

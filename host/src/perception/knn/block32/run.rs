@@ -100,6 +100,7 @@ impl RunBlock {
         let b = &mut self.block;
         b.start = s;
         b.d.resize(padded, 0.0);
+        b.roots.resize(padded, 0.0);
         let end = (s + padded).min(self.total);
         b.len = end - s;
         // The last column the window reaches: its tail runs on past column x + 1, through

@@ -1,6 +1,6 @@
 //! The explicit SSE kernels of the k-nearest sums ([`super::super::sums`]) over the
-//! gathered f32 block: one pass of squared distances with two counts, counts, the
-//! largest value with its multiplicity, and the sum of roots.
+//! gathered f32 block: one pass of squared distances (and their roots) with two counts,
+//! counts, the largest value with its multiplicity, and the sum of roots.
 //!
 //! They use `glam::Vec4` (SSE2 in the x86-64 baseline, no `unsafe`), and integer counts
 //! through `safe_arch`'s safe SSE2 wrappers, in steps of four registers, with independent
@@ -21,7 +21,8 @@ pub(super) const WIDE: usize = 16;
 
 impl Block32 {
     /// Like [`Self::pass`] (explicit SSE lanes), counting the distances at most each of
-    /// the thresholds `ts`.
+    /// the thresholds `ts`, and keeping the distances' square roots for
+    /// [`Self::root_sum_max`].
     #[inline]
     pub fn pass_counts<const N: usize>(&mut self, q: [f32; 3], ts: [f32; N]) -> [usize; N] {
         let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
@@ -33,7 +34,11 @@ impl Block32 {
             .chunks_exact(WIDE)
             .zip(self.y[s..].chunks_exact(WIDE))
             .zip(self.z[s..].chunks_exact(WIDE));
-        for (((xs, ys), zs), ds) in pts.zip(self.d.chunks_exact_mut(WIDE)) {
+        let out = self
+            .d
+            .chunks_exact_mut(WIDE)
+            .zip(self.roots.chunks_exact_mut(WIDE));
+        for (((xs, ys), zs), (ds, rs)) in pts.zip(out) {
             let d: [Vec4; 4] = std::array::from_fn(|j| {
                 let r = j * SSE..(j + 1) * SSE;
                 let dx = Vec4::from_slice(&xs[r.clone()]) - qx;
@@ -44,6 +49,9 @@ impl Block32 {
             });
             for (j, v) in d.iter().enumerate() {
                 v.write_to_slice(&mut ds[j * SSE..(j + 1) * SSE]);
+                // The roots here, where the square-root unit is otherwise idle, rather
+                // than in the sum's pass (which they bounded).
+                v.sqrt().write_to_slice(&mut rs[j * SSE..(j + 1) * SSE]);
             }
             for (c, &t) in cs.iter_mut().zip(&ts) {
                 c.add_at_most(d, t);
@@ -96,10 +104,13 @@ impl Block32 {
         let t = Vec4::splat(t);
         let mut acc = DVec4::ZERO;
         let mut top = Vec4::ZERO;
-        for ds in self.d.chunks_exact(WIDE) {
-            let r = load4(ds).map(|d| Vec4::select(d.cmple(t), d, Vec4::ZERO));
-            top = top.max(r[0].max(r[1]).max(r[2].max(r[3])));
-            let s = (r[0].sqrt() + r[1].sqrt()) + (r[2].sqrt() + r[3].sqrt());
+        for (ds, rs) in self.d.chunks_exact(WIDE).zip(self.roots.chunks_exact(WIDE)) {
+            let d = load4(ds);
+            let m = d.map(|d| d.cmple(t));
+            let kept = |x: [Vec4; 4], j: usize| Vec4::select(m[j], x[j], Vec4::ZERO);
+            top = top.max(kept(d, 0).max(kept(d, 1)).max(kept(d, 2).max(kept(d, 3))));
+            let r = load4(rs);
+            let s = (kept(r, 0) + kept(r, 1)) + (kept(r, 2) + kept(r, 3));
             acc += s.as_dvec4();
         }
         (acc.element_sum(), top.max_element())
