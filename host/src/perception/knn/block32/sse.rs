@@ -153,7 +153,8 @@ impl Counts {
     #[inline(always)]
     fn total(self) -> usize {
         let lanes: [i32; 4] = self.0.into();
-        lanes.iter().map(|&c| c.unsigned_abs() as usize).sum()
+        // Subtracting the masks (−1) counted up: every lane holds its count.
+        lanes.iter().fold(0u32, |a, &c| a.wrapping_add(c as u32)) as usize
     }
 }
 
@@ -188,5 +189,37 @@ impl Counts {
     #[inline(always)]
     fn add_equal(&mut self, d: [Vec4; 4], v: Vec4) {
         self.sub_masks(d.map(|x| x.cmpeq(v)));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lane_counts_total_the_passing_values() {
+        let d = [
+            Vec4::new(1.0, 2.0, 3.0, 4.0),
+            Vec4::new(2.5, 2.5, 9.0, f32::INFINITY),
+            Vec4::new(f32::NAN, 0.0, -1.0, 2.6),
+            Vec4::splat(2.5),
+        ];
+        let scalar = |f: &dyn Fn(f32) -> bool| {
+            d.iter()
+                .flat_map(|v| v.to_array())
+                .filter(|&x| f(x))
+                .count()
+        };
+        let mut c = Counts::zero();
+        for _ in 0..3 {
+            c.add_at_most(d, Vec4::splat(2.5));
+        }
+        assert_eq!(c.total(), 3 * scalar(&|x| x <= 2.5));
+        assert_eq!(c.total(), 3 * 10);
+        let mut e = Counts::zero();
+        e.add_equal(d, Vec4::splat(2.5));
+        assert_eq!(e.total(), scalar(&|x| x == 2.5));
+        assert_eq!(e.total(), 6);
+        assert_eq!(Counts::zero().total(), 0);
     }
 }
