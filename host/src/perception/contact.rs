@@ -184,8 +184,9 @@ impl ContactMap {
             self.values.resize(object.len(), 0.0);
             return Ok(&self.values);
         }
-        // About 64 hand points per cell: few cells to bound, each pruned as a whole.
-        let h = knn_cell_size(hand, 160, &mut self.probe);
+        // About 40 hand points per cell: few cells to bound, each pruned as a whole
+        // (64 a cell was 3 % slower, 25 a cell 20 %).
+        let h = knn_cell_size(hand, 100, &mut self.probe);
         self.hand_grid.build(hand, h)?;
         let g = &self.hand_grid;
         self.spheres.clear();
@@ -272,31 +273,47 @@ impl ContactMap {
                 }
             }
             let cell = &g.cells[ci];
-            for t in cell.start as usize..cell.end as usize {
-                let h = g.point(t);
-                let d2 = dist2(h, v);
-                if d2 >= best * best {
-                    continue;
+            let (s, e) = (cell.start as usize, cell.end as usize);
+            let mut t0 = s;
+            while t0 < e {
+                let t1 = (t0 + GROUP).min(e);
+                // Which points may beat `best`, four at a time without branches: about a
+                // quarter of a cell's points pass the distance test alone, a branch that
+                // mispredicted on every few points (most of the map's time).
+                let mut maybe = if t1 - t0 == GROUP {
+                    may_beat(g, t0, v, n, gamma, best)
+                } else {
+                    (1u32 << (t1 - t0)) - 1
+                };
+                while maybe != 0 {
+                    let t = t0 + maybe.trailing_zeros() as usize;
+                    maybe &= maybe - 1;
+                    let h = g.point(t);
+                    let d2 = dist2(h, v);
+                    if d2 >= best * best {
+                        continue;
+                    }
+                    let d = d2.sqrt();
+                    if d == 0.0 {
+                        return (0.0, t);
+                    }
+                    let dot = (h[0] - v[0]) * n[0] + (h[1] - v[1]) * n[1] + (h[2] - v[2]) * n[2];
+                    // e^x >= 1 + x first, which needs no division: d (1 + γ(1 − |dot|/d))
+                    // = (1 + γ) d − γ |dot| (lowered by a relative 10⁻¹² for rounding).
+                    if ((1.0 + gamma) * d - gamma * dot.abs()) * (1.0 - 1e-12) >= best {
+                        continue;
+                    }
+                    let x = gamma * (1.0 - (dot / d).abs().min(1.0));
+                    if d * exp_lower(x) >= best {
+                        continue;
+                    }
+                    let e = x.exp() * d;
+                    if e < best {
+                        best = e;
+                        best_at = t;
+                    }
                 }
-                let d = d2.sqrt();
-                if d == 0.0 {
-                    return (0.0, t);
-                }
-                let dot = (h[0] - v[0]) * n[0] + (h[1] - v[1]) * n[1] + (h[2] - v[2]) * n[2];
-                // e^x >= 1 + x first, which needs no division: d (1 + γ(1 − |dot|/d)) =
-                // (1 + γ) d − γ |dot| (lowered by a relative 10⁻¹² for rounding).
-                if ((1.0 + gamma) * d - gamma * dot.abs()) * (1.0 - 1e-12) >= best {
-                    continue;
-                }
-                let x = gamma * (1.0 - (dot / d).abs().min(1.0));
-                if d * exp_lower(x) >= best {
-                    continue;
-                }
-                let e = x.exp() * d;
-                if e < best {
-                    best = e;
-                    best_at = t;
-                }
+                t0 = t1;
             }
         }
         (best, best_at)
@@ -306,6 +323,37 @@ impl ContactMap {
     pub fn values(&self) -> &[f64] {
         &self.values
     }
+}
+
+/// Hand points tested at once before the exact evaluation.
+const GROUP: usize = 4;
+
+/// Bit `l` set for each hand point `t + l` (sorted positions, `l < GROUP`) whose aligned
+/// distance to `v` (normal `n`) may be below `best`: `dist2(h, v) < best²` and
+/// `(1 + γ)·d − γ·|dot| < best` (the bound `e^x ≥ 1 + x` of the exact value), the latter
+/// squared, `(1 + γ)²·d² < (best + γ·|dot|)²`, so that it needs no square root (both
+/// sides are non-negative), with a relative margin of 10⁻¹⁰ for rounding. A cleared bit
+/// is a point that cannot beat `best`.
+#[inline(always)]
+fn may_beat(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best: f64) -> u32 {
+    let (xs, ys, zs) = (
+        &g.xs[t..t + GROUP],
+        &g.ys[t..t + GROUP],
+        &g.zs[t..t + GROUP],
+    );
+    let b2 = best * best;
+    let g1 = (1.0 + gamma) * (1.0 + gamma);
+    let mut maybe = [0u32; GROUP];
+    for l in 0..GROUP {
+        let (dx, dy, dz) = (xs[l] - v[0], ys[l] - v[1], zs[l] - v[2]);
+        let d2 = dx * dx + dy * dy + dz * dz;
+        let dot = (dx * n[0] + dy * n[1] + dz * n[2]).abs();
+        let rhs = best + gamma * dot;
+        let near = d2 < b2;
+        let aligned = g1 * d2 < rhs * rhs * (1.0 + 1e-10);
+        maybe[l] = u32::from(near & aligned) << l;
+    }
+    maybe.iter().fold(0, |m, &b| m | b)
 }
 
 /// The per-object contact signal of a contact map (0 for an empty map).
@@ -398,12 +446,26 @@ mod tests {
                 .collect();
             let mut cm = ContactMap::default();
             let normals = cm.estimate_normals(&object, 30).unwrap().to_vec();
-            let vals = cm.compute(&object, &hand, 1.0, 10.0).unwrap().to_vec();
-            for ((v, n), c) in object.iter().zip(&normals).zip(&vals) {
-                let want = 1.0 - (10.0 * brute(*v, *n, &hand, 1.0) / 2.0).tanh();
-                assert!((c - want).abs() < 1e-12, "{c} vs {want}");
+            // γ = 0 (plain distance) and a strong direction weight exercise the
+            // group test's bound at both ends.
+            for gamma in [0.0, 1.0, 2.5] {
+                let vals = cm.compute(&object, &hand, gamma, 10.0).unwrap().to_vec();
+                for ((v, n), c) in object.iter().zip(&normals).zip(&vals) {
+                    let want = 1.0 - (10.0 * brute(*v, *n, &hand, gamma) / 2.0).tanh();
+                    assert!((c - want).abs() < 1e-12, "γ {gamma}: {c} vs {want}");
+                }
             }
         }
+        // A hand point on an object point: contact 1 there.
+        let mut cm = ContactMap::default();
+        cm.estimate_normals(&object, 30).unwrap();
+        let hand: Vec<Point3> = object[..7]
+            .iter()
+            .map(|p| [p[0], p[1], p[2] + 0.02])
+            .chain([object[3]])
+            .collect();
+        let vals = cm.compute(&object, &hand, 1.0, 10.0).unwrap();
+        assert_eq!(vals[3], 1.0);
     }
 
     #[test]
