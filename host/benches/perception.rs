@@ -326,7 +326,10 @@ fn main() -> Result<()> {
     let cores = std::thread::available_parallelism().map_or(1.0, |n| n.get() as f64);
     let mut load = Load(Load::sample());
     let cfg = PerceptionConfig::default();
-    const REPS: usize = 41;
+    // 201 runs a row (0.1-0.6 s of our time): a row of 41 (under 0.1 s) fell whole into
+    // one burst of another process's work often enough to move its median by 20 %; the
+    // reference's rows take seconds each.
+    const REPS: usize = 201;
 
     println!("\nreference: {}", reference.note);
     println!("all times in ms, single thread; ratio = reference median / our median\n");
