@@ -141,9 +141,9 @@ impl Counts {
         Self(safe_arch::zeroed_m128i())
     }
 
-    /// Subtracts the four compare masks (−1 per true lane).
+    /// Counts the true lanes of the four compare masks: subtracts them (−1 per true lane).
     #[inline(always)]
-    fn sub_masks(&mut self, m: [glam::BVec4A; 4]) {
+    fn add_masks(&mut self, m: [glam::BVec4A; 4]) {
         use safe_arch::{add_i32_m128i, cast_to_m128i_from_m128, m128, sub_i32_m128i};
         let m = m.map(|b| cast_to_m128i_from_m128(m128(b.into())));
         let s = add_i32_m128i(add_i32_m128i(m[0], m[1]), add_i32_m128i(m[2], m[3]));
@@ -165,9 +165,9 @@ impl Counts {
         Self(Vec4::ZERO)
     }
 
-    /// Adds 1.0 per true lane of the four masks.
+    /// Counts the true lanes of the four compare masks: adds 1.0 per true lane.
     #[inline(always)]
-    fn sub_masks(&mut self, m: [glam::BVec4A; 4]) {
+    fn add_masks(&mut self, m: [glam::BVec4A; 4]) {
         let one = |b| Vec4::select(b, Vec4::ONE, Vec4::ZERO);
         self.0 += (one(m[0]) + one(m[1])) + (one(m[2]) + one(m[3]));
     }
@@ -182,13 +182,13 @@ impl Counts {
     /// Adds, per lane, how many of the four registers are at most `t`.
     #[inline(always)]
     fn add_at_most(&mut self, d: [Vec4; 4], t: Vec4) {
-        self.sub_masks(d.map(|x| x.cmple(t)));
+        self.add_masks(d.map(|x| x.cmple(t)));
     }
 
     /// Adds, per lane, how many of the four registers equal `v`.
     #[inline(always)]
     fn add_equal(&mut self, d: [Vec4; 4], v: Vec4) {
-        self.sub_masks(d.map(|x| x.cmpeq(v)));
+        self.add_masks(d.map(|x| x.cmpeq(v)));
     }
 }
 
