@@ -237,6 +237,86 @@ fn time_pipeline(
     Ok((t, stages.join(", ")))
 }
 
+/// Timed jobs per object: pipeline, SOR, ROR, DBSCAN, FPS of the clean cloud, FPS 8192.
+const JOBS_PER_OBJECT: usize = 6;
+
+/// One object's anchor clouds, and the statistical filter's output (ROR's input).
+struct Object {
+    name: &'static str,
+    raw: Vec<Point3>,
+    ds: Vec<Point3>,
+    dbin: Vec<Point3>,
+    clean: Vec<Point3>,
+    after_sor: Vec<Point3>,
+}
+
+impl Object {
+    fn load(data: &Path, name: &'static str) -> Result<Self> {
+        let ds = points(data, &format!("obj{name}_ds8192"))?;
+        let after_sor = select(&ds, &StatisticalOutlierFilter::default().run(&ds, 20, 2.0)?);
+        Ok(Self {
+            name,
+            raw: points(data, &format!("obj{name}_raw"))?,
+            ds,
+            dbin: points(data, &format!("obj{name}_dbscan_in"))?,
+            clean: points(data, &format!("obj{name}_clean"))?,
+            after_sor,
+        })
+    }
+}
+
+/// The state each object's timed jobs own.
+struct Filters {
+    pipe: DenoisePipeline,
+    sor: StatisticalOutlierFilter,
+    ror: RadiusOutlierFilter,
+    db: Dbscan,
+    fps: FarthestPointSampler,
+    fps8: FarthestPointSampler,
+}
+
+impl Filters {
+    fn new(cfg: &PerceptionConfig) -> Result<Self> {
+        Ok(Self {
+            pipe: DenoisePipeline::new(cfg)?,
+            sor: StatisticalOutlierFilter::default(),
+            ror: RadiusOutlierFilter::default(),
+            db: Dbscan::default(),
+            fps: FarthestPointSampler::default(),
+            fps8: FarthestPointSampler::default(),
+        })
+    }
+}
+
+/// Median and minimum wall time (ms) of `blocks × BLOCK` runs of each job. The jobs take
+/// turns block by block: each block is one untimed run (caches and branch predictors warm
+/// again after the other jobs) and `BLOCK` timed ones. The machine's two cores are
+/// shared, and a burst of another process's work that covered one row whole (41 runs in
+/// a row, under 0.1 s) moved its median by 20-50 %; spread over every row's blocks, a
+/// burst shorter than half of the whole measurement moves no median. (Each run taking
+/// its turn alone measured every kernel cold, 10-50 % slower even in its minimum: not
+/// how the reference is timed.)
+fn in_turns(jobs: &mut [Box<dyn FnMut() + '_>], blocks: usize) -> Vec<(f64, f64)> {
+    const BLOCK: usize = 20;
+    let mut t = vec![Vec::with_capacity(blocks * BLOCK); jobs.len()];
+    for _ in 0..blocks {
+        for (job, t) in jobs.iter_mut().zip(&mut t) {
+            job();
+            for _ in 0..BLOCK {
+                let s = Instant::now();
+                job();
+                t.push(s.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+    }
+    t.into_iter()
+        .map(|mut t| {
+            t.sort_by(f64::total_cmp);
+            (t[t.len() / 2], t[0])
+        })
+        .collect()
+}
+
 /// Quick A/B modes for one kernel alone on both objects (no reference, no other rows):
 /// `DEXMULTI_BENCH_SOR_ONLY`, `_DBSCAN_ONLY`, `_FPS_ONLY`, `_CONTACT_ONLY` or
 /// `_PIPELINE_ONLY` (the whole pipeline with its stage minima) `=<repetitions>`. Returns
@@ -326,10 +406,8 @@ fn main() -> Result<()> {
     let cores = std::thread::available_parallelism().map_or(1.0, |n| n.get() as f64);
     let mut load = Load(Load::sample());
     let cfg = PerceptionConfig::default();
-    // 201 runs a row (0.1-0.6 s of our time): a row of 41 (under 0.1 s) fell whole into
-    // one burst of another process's work often enough to move its median by 20 %; the
-    // reference's rows take seconds each.
-    const REPS: usize = 201;
+    // 10 blocks of 20 runs a row, the rows taking turns block by block (see `in_turns`).
+    const BLOCKS: usize = 10;
 
     println!("\nreference: {}", reference.note);
     println!("all times in ms, single thread; ratio = reference median / our median\n");
@@ -337,64 +415,118 @@ fn main() -> Result<()> {
         "{:<34} {:>9} {:>9} {:>10} {:>9}  target",
         "row", "median", "min", "reference", "ratio"
     );
-    let mut identity = Vec::new();
-    for o in ["A", "B"] {
-        let raw = points(&data, &format!("obj{o}_raw"))?;
-        let ds = points(&data, &format!("obj{o}_ds8192"))?;
-        let dbin = points(&data, &format!("obj{o}_dbscan_in"))?;
-        let clean = points(&data, &format!("obj{o}_clean"))?;
+    let objects = ["A", "B"]
+        .into_iter()
+        .map(|o| Object::load(&data, o))
+        .collect::<Result<Vec<_>>>()?;
+    // The contact scene's normals, for the map's job.
+    let mut cm = ContactMap::default();
+    cm.estimate_normals(&object, 30)?;
+    let mut cm_normals = ContactMap::default();
 
-        let (t, stages) = time_pipeline(&cfg, &raw, REPS)?;
+    // Every timed row is one job; the jobs take turns (see `in_turns`).
+    let mut stage_min = [[f64::INFINITY; STAGES.len()]; 2];
+    let mut filters: Vec<Filters> = objects
+        .iter()
+        .map(|_| Filters::new(&cfg))
+        .collect::<Result<_>>()?;
+    let mut jobs: Vec<Box<dyn FnMut() + '_>> = Vec::new();
+    for ((ob, f), sm) in objects.iter().zip(&mut filters).zip(&mut stage_min) {
+        let Filters {
+            pipe,
+            sor,
+            ror,
+            db,
+            fps,
+            fps8,
+        } = f;
+        jobs.push(Box::new(move || {
+            let rep = pipe.run(&ob.raw, None).unwrap().report;
+            for (m, d) in sm.iter_mut().zip(rep.time) {
+                *m = m.min(d.as_secs_f64() * 1e3);
+            }
+        }));
+        jobs.push(Box::new(move || {
+            sor.run(&ob.ds, 20, 2.0).unwrap();
+        }));
+        jobs.push(Box::new(move || {
+            ror.run(&ob.after_sor, 0.01, 16).unwrap();
+        }));
+        jobs.push(Box::new(move || {
+            db.run(&ob.dbin, 0.01, 10).unwrap();
+        }));
+        jobs.push(Box::new(move || {
+            fps.sample(&ob.clean, 512, 0).unwrap();
+        }));
+        jobs.push(Box::new(move || {
+            fps8.sample(&ob.ds, 512, 0).unwrap();
+        }));
+    }
+    jobs.push(Box::new(|| {
+        cm_normals.estimate_normals(&object, 30).unwrap();
+    }));
+    jobs.push(Box::new(|| {
+        cm.compute(&object, &hand, 1.0, 10.0).unwrap();
+    }));
+    let times = in_turns(&mut jobs, BLOCKS);
+    drop(jobs);
+    let (per_object, contact) = times.split_at(2 * JOBS_PER_OBJECT);
+
+    let mut identity = Vec::new();
+    for ((ob, t), sm) in objects
+        .iter()
+        .zip(per_object.chunks_exact(JOBS_PER_OBJECT))
+        .zip(stage_min)
+    {
+        let o = ob.name;
+        let (ds, dbin, clean) = (&ob.ds, &ob.dbin, &ob.clean);
         ratio_line(
             &format!("pipeline {o} (masked cloud -> 512)"),
-            t,
+            t[0],
             r(&format!("open3d.pipeline_{o}")),
             "<= 2 ms, >= 40x",
         );
-        println!("    stage minima inside the pipeline: {stages}");
-
-        let mut sor = StatisticalOutlierFilter::default();
+        let stages: Vec<String> = STAGES
+            .iter()
+            .zip(sm)
+            .map(|(s, m)| format!("{s} {m:.3}"))
+            .collect();
+        println!(
+            "    stage minima inside the pipeline: {}",
+            stages.join(", ")
+        );
         ratio_line(
             &format!("  SOR {o} (8192 points)"),
-            time(REPS, || {
-                sor.run(&ds, 20, 2.0).unwrap();
-            }),
+            t[1],
             r(&format!("open3d.sor_{o}")),
             ">= 10x",
         );
-        let sor_kept = sor.run(&ds, 20, 2.0)?;
-        let after_sor = select(&ds, &sor_kept);
-        let mut ror = RadiusOutlierFilter::default();
+        let mut sor = StatisticalOutlierFilter::default();
+        let sor_kept = sor.run(ds, 20, 2.0)?;
+        let after_sor = &ob.after_sor;
         ratio_line(
             &format!("  ROR {o}"),
-            time(REPS, || {
-                ror.run(&after_sor, 0.01, 16).unwrap();
-            }),
+            t[2],
             r(&format!("open3d.ror_{o}")),
             ">= 10x",
         );
-        let ror_kept = ror.run(&after_sor, 0.01, 16)?;
+        let mut ror = RadiusOutlierFilter::default();
+        let ror_kept = ror.run(after_sor, 0.01, 16)?;
         let mut db = Dbscan::default();
         ratio_line(
             &format!("  DBSCAN {o}"),
-            time(REPS, || {
-                db.run(&dbin, 0.01, 10).unwrap();
-            }),
+            t[3],
             r(&format!("open3d.dbscan_{o}")),
             ">= 10x",
         );
         let mut fps = FarthestPointSampler::default();
         ratio_line(
             &format!("  FPS {o} ({} -> 512)", clean.len()),
-            time(REPS, || {
-                fps.sample(&clean, 512, 0).unwrap();
-            }),
+            t[4],
             r(&format!("open3d.fps_{o}")),
             ">= 10x",
         );
-        let fps8 = time(REPS, || {
-            fps.sample(&ds, 512, 0).unwrap();
-        });
+        let fps8 = t[5];
         let fastest = [
             "fps",
             "fps_npdu",
@@ -413,7 +545,7 @@ fn main() -> Result<()> {
         );
 
         // Identity with Open3D on the anchor intermediates.
-        let lab = db.run(&dbin, 0.01, 10)?;
+        let lab = db.run(dbin, 0.01, 10)?;
         let keep = largest_cluster(&lab).unwrap_or(0);
         let cluster: Vec<Point3> = dbin
             .iter()
@@ -425,9 +557,9 @@ fn main() -> Result<()> {
         fidx.sort_unstable();
         identity.push((
             o,
-            select(&after_sor, &ror_kept) == dbin,
+            select(after_sor, &ror_kept) == *dbin,
             lab,
-            cluster == clean,
+            cluster == *clean,
             select(&cluster, &fidx) == points(&data, &format!("obj{o}_fps512"))?,
         ));
         if reference.live {
@@ -437,12 +569,11 @@ fn main() -> Result<()> {
             let dl = integers(&rd.join(format!("ref_obj{o}_ds_dbscan_labels.npy")))?;
             let fi = integers(&rd.join(format!("ref_obj{o}_ds_fps_indices.npy")))?;
             let ours_dl: Vec<i64> = db
-                .run(&ds, 0.01, 10)?
+                .run(ds, 0.01, 10)?
                 .iter()
                 .map(|&l| i64::from(l))
                 .collect();
-            let mut ours_fi: Vec<i64> =
-                fps.sample(&ds, 512, 0)?.iter().map(|&i| i as i64).collect();
+            let mut ours_fi: Vec<i64> = fps.sample(ds, 512, 0)?.iter().map(|&i| i as i64).collect();
             ours_fi.sort_unstable();
             identity_live(
                 o,
@@ -455,14 +586,7 @@ fn main() -> Result<()> {
         }
     }
 
-    // Contact map: 512 object points against a ~1000-point Allegro hand cloud in a grasp.
-    let mut cm = ContactMap::default();
-    let normals = time(REPS, || {
-        cm.estimate_normals(&object, 30).unwrap();
-    });
-    let map = time(REPS, || {
-        cm.compute(&object, &hand, 1.0, 10.0).unwrap();
-    });
+    let (normals, map) = (contact[0], contact[1]);
     let both = (normals.0 + map.0, normals.1 + map.1);
     println!();
     ratio_line(
