@@ -290,10 +290,11 @@ impl Filters {
 
 /// Median and minimum wall time (ms) of `blocks × BLOCK` runs of each job. The jobs take
 /// turns block by block: each block is one untimed run (caches and branch predictors warm
-/// again after the other jobs) and `BLOCK` timed ones. The machine's two cores are
-/// shared, and a burst of another process's work that covered one row whole (41 runs in
-/// a row, under 0.1 s) moved its median by 20-50 %; spread over every row's blocks, a
-/// burst shorter than half of the whole measurement moves no median. (Each run taking
+/// again after the other jobs) and `BLOCK` timed ones; the median is the upper middle
+/// value. The machine's two cores are shared, and a burst of another process's work that
+/// covered one row whole (41 runs in a row, under 0.1 s) moved its median by 20-50 %;
+/// spread over every row's blocks, a burst that covers fewer than half of a row's blocks
+/// keeps its median among the undisturbed runs' times (at a somewhat higher quantile). (Each run taking
 /// its turn alone measured every kernel cold, 10-50 % slower even in its minimum: not
 /// how the reference is timed.)
 fn in_turns(jobs: &mut [Box<dyn FnMut() + '_>], blocks: usize) -> Vec<(f64, f64)> {
@@ -470,6 +471,7 @@ fn main() -> Result<()> {
     }));
     let times = in_turns(&mut jobs, BLOCKS);
     drop(jobs);
+    assert_eq!(times.len(), 2 * JOBS_PER_OBJECT + 2, "one time per job");
     let (per_object, contact) = times.split_at(2 * JOBS_PER_OBJECT);
 
     let mut identity = Vec::new();

@@ -24,6 +24,16 @@ use super::knn::{Knn, knn_cell_size};
 /// Unit normal of a 3×3 symmetric covariance: the eigenvector of its smallest eigenvalue
 /// (closed-form eigenvalues, eigenvector from cross products of the rows of `A − λI`).
 fn smallest_eigenvector(a: [[f64; 3]; 3]) -> Point3 {
+    // Scaled by a power of two near its largest entry (exact, and the eigenvectors do not
+    // change): the cross products below are of fourth order in the entries and
+    // overflowed to NaN normals for clouds of extent beyond about 10⁵⁰ (a review finding).
+    let top = a.iter().flatten().fold(0.0f64, |m, &v| m.max(v.abs()));
+    let a = if top > 0.0 && top.is_finite() {
+        let m = 2f64.powi(-(top.log2().floor().clamp(-1000.0, 1000.0) as i32));
+        a.map(|row| row.map(|v| v * m))
+    } else {
+        a
+    };
     let (a00, a01, a02, a11, a12, a22) = (a[0][0], a[0][1], a[0][2], a[1][1], a[1][2], a[2][2]);
     let p1 = a01 * a01 + a02 * a02 + a12 * a12;
     let q = (a00 + a11 + a22) / 3.0;
@@ -209,6 +219,7 @@ impl ContactMap {
         // value is an upper bound that is usually almost tight.
         self.values.resize(object.len(), 0.0);
         let coherent = self.grid.len() == object.len();
+        let grouped = gamma <= GROUPED_MAX && in_grouped_range(object) && in_grouped_range(hand);
         let mut hint = 0usize;
         for s in 0..object.len() {
             let o = if coherent {
@@ -216,7 +227,7 @@ impl ContactMap {
             } else {
                 s
             };
-            let (d, at) = self.aligned_distance(object[o], self.normals[o], gamma, hint);
+            let (d, at) = self.aligned_distance(object[o], self.normals[o], gamma, hint, grouped);
             hint = at;
             self.values[o] = 1.0 - (theta_per_m * d / 2.0).tanh();
         }
@@ -225,7 +236,15 @@ impl ContactMap {
 
     /// `min_h exp(γ(1 − |cos|)) ‖h − v‖` over the hand grid, and the sorted position of the
     /// minimising hand point; `hint` (a hand position) seeds the search.
-    fn aligned_distance(&self, v: Point3, n: Point3, gamma: f64, hint: usize) -> (f64, usize) {
+    /// `grouped`: the inputs are in the range where [`may_beat`]'s squared test holds.
+    fn aligned_distance(
+        &self,
+        v: Point3,
+        n: Point3,
+        gamma: f64,
+        hint: usize,
+        grouped: bool,
+    ) -> (f64, usize) {
         let g = &self.hand_grid;
         let exact = |h: Point3| -> f64 {
             let d = dist2(h, v).sqrt();
@@ -273,14 +292,13 @@ impl ContactMap {
                 }
             }
             let cell = &g.cells[ci];
-            let (s, e) = (cell.start as usize, cell.end as usize);
-            let mut t0 = s;
-            while t0 < e {
-                let t1 = (t0 + GROUP).min(e);
+            let (mut t0, cell_end) = (cell.start as usize, cell.end as usize);
+            while t0 < cell_end {
+                let t1 = (t0 + GROUP).min(cell_end);
                 // Which points may beat `best`, four at a time without branches: about a
                 // quarter of a cell's points pass the distance test alone, a branch that
                 // mispredicted on every few points (most of the map's time).
-                let mut maybe = if t1 - t0 == GROUP {
+                let mut maybe = if grouped && t1 - t0 == GROUP {
                     may_beat(g, t0, v, n, gamma, best)
                 } else {
                     (1u32 << (t1 - t0)) - 1
@@ -328,12 +346,28 @@ impl ContactMap {
 /// Hand points tested at once before the exact evaluation.
 const GROUP: usize = 4;
 
+/// Largest γ and coordinate magnitude, and smallest non-zero coordinate magnitude, at
+/// which [`may_beat`] is used (see there).
+const GROUPED_MAX: f64 = 1e100;
+
+/// Whether every coordinate of `points` is 0 or of a magnitude within
+/// `[1 / GROUPED_MAX, GROUPED_MAX]`.
+fn in_grouped_range(points: &[Point3]) -> bool {
+    points
+        .iter()
+        .flatten()
+        .all(|&c| c == 0.0 || (c.abs() >= 1.0 / GROUPED_MAX && c.abs() <= GROUPED_MAX))
+}
+
 /// Bit `l` set for each hand point `t + l` (sorted positions, `l < GROUP`) whose aligned
 /// distance to `v` (normal `n`) may be below `best`: `dist2(h, v) < best²` and
 /// `(1 + γ)·d − γ·|dot| < best` (the bound `e^x ≥ 1 + x` of the exact value), the latter
 /// squared, `(1 + γ)²·d² < (best + γ·|dot|)²`, so that it needs no square root (both
-/// sides are non-negative), with a relative margin of 10⁻¹⁰ for rounding. A cleared bit
-/// is a point that cannot beat `best`.
+/// sides are non-negative: `compute` admits only γ ≥ 0), with a relative margin of 10⁻¹⁰
+/// for rounding. A cleared bit is a point that cannot beat `best`, provided the squares
+/// neither underflow nor overflow: `compute` uses it only when γ and every coordinate
+/// magnitude are at most 10¹⁰⁰ and every non-zero coordinate magnitude at least 10⁻¹⁰⁰
+/// (distinct coordinates then differ by far more than 10⁻¹⁴⁵).
 #[inline(always)]
 fn may_beat(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best: f64) -> u32 {
     let (xs, ys, zs) = (
@@ -350,7 +384,8 @@ fn may_beat(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best: f64) -> 
         let dot = (dx * n[0] + dy * n[1] + dz * n[2]).abs();
         let rhs = best + gamma * dot;
         let near = d2 < b2;
-        let aligned = g1 * d2 < rhs * rhs * (1.0 + 1e-10);
+        // A NaN (from a normal that could not be estimated) keeps the point.
+        let aligned = (g1 * d2 < rhs * rhs * (1.0 + 1e-10)) | rhs.is_nan();
         maybe[l] = u32::from(near & aligned) << l;
     }
     maybe.iter().fold(0, |m, &b| m | b)
@@ -454,6 +489,29 @@ mod tests {
                     let want = 1.0 - (10.0 * brute(*v, *n, &hand, gamma) / 2.0).tanh();
                     assert!((c - want).abs() < 1e-12, "γ {gamma}: {c} vs {want}");
                 }
+            }
+        }
+        // Clouds far outside the grouped test's range (distances whose squares would
+        // underflow or overflow) take the exact path for every point.
+        for scale in [1e-160, 1e101] {
+            let object: Vec<Point3> = object.iter().map(|p| p.map(|c| c * scale)).collect();
+            let hand: Vec<Point3> = object
+                .iter()
+                .step_by(3)
+                .map(|p| [p[0] + 0.3 * scale, p[1], p[2] + 0.01 * scale])
+                .collect();
+            let mut cm = ContactMap::default();
+            let normals = cm.estimate_normals(&object, 30).unwrap().to_vec();
+            // The sheet's normals at any scale (they overflowed to NaN beyond about 10⁵⁰).
+            let mean_z = normals.iter().map(|n| n[2].abs()).sum::<f64>() / normals.len() as f64;
+            assert!(mean_z > 0.9, "scale {scale}: mean |n_z| {mean_z}");
+            let vals = cm
+                .compute(&object, &hand, 1.0, 10.0 / scale)
+                .unwrap()
+                .to_vec();
+            for ((v, n), c) in object.iter().zip(&normals).zip(&vals) {
+                let want = 1.0 - (10.0 / scale * brute(*v, *n, &hand, 1.0) / 2.0).tanh();
+                assert!((c - want).abs() < 1e-12, "scale {scale}: {c} vs {want}");
             }
         }
         // A hand point on an object point: contact 1 there.

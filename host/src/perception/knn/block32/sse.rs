@@ -95,7 +95,8 @@ impl Block32 {
         top[0].max(top[1]).max(top[2].max(top[3])).max_element()
     }
 
-    /// Sum of the f32 square roots of the last pass's distances at most `t`, and the
+    /// Sum of the f32 square roots of the distances at most `t` of the last
+    /// [`Self::pass_counts`] (which keeps the roots; [`Self::pass`] does not), and the
     /// largest of those distances (0 if none). Each lane adds four roots in f32 (two
     /// roundings deep: relative error at most `2u` of the sum), then accumulates in f64
     /// (the caller bounds that part too).
@@ -130,11 +131,11 @@ fn load4(ds: &[f32]) -> [Vec4; 4] {
 /// lanes of 1.0 (exact below 2²⁴ values; only counts near k decide anything).
 #[derive(Clone, Copy)]
 struct Counts(
-    #[cfg(target_arch = "x86_64")] safe_arch::m128i,
-    #[cfg(not(target_arch = "x86_64"))] Vec4,
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))] safe_arch::m128i,
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))] Vec4,
 );
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
 impl Counts {
     #[inline(always)]
     fn zero() -> Self {
@@ -158,7 +159,7 @@ impl Counts {
     }
 }
 
-#[cfg(not(target_arch = "x86_64"))]
+#[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
 impl Counts {
     #[inline(always)]
     fn zero() -> Self {
@@ -221,5 +222,38 @@ mod tests {
         assert_eq!(e.total(), scalar(&|x| x == 2.5));
         assert_eq!(e.total(), 6);
         assert_eq!(Counts::zero().total(), 0);
+    }
+
+    /// The roots kept by the distance pass give the sum the pass used to compute itself:
+    /// per lane `(√r0 + √r1) + (√r2 + √r3)` in f32 over the masked values, in f64 across
+    /// steps, lanes added in order; bit for bit, as the error analysis assumes.
+    #[test]
+    fn root_sum_is_the_masked_sum_of_roots_bit_for_bit() {
+        let mut r = crate::rng::Rng::seed_from_u64(9);
+        let n = 3 * WIDE;
+        let mut b = Block32::default();
+        for v in [&mut b.x, &mut b.y, &mut b.z] {
+            v.extend((0..n).map(|_| (r.next_f64() * 0.02 - 0.01) as f32));
+        }
+        b.x[n - 1] = f32::MAX; // padding: an infinite distance
+        b.d.resize(n, 0.0);
+        b.roots.resize(n, 0.0);
+        let q = [0.001f32, -0.002, 0.0005];
+        b.pass_counts(q, [1e-5, 4e-5]);
+        for t in [0.0f32, 2e-5, 6e-5, f32::MAX] {
+            let (sum, top) = b.root_sum_max(t);
+            let kept = |i: usize| if b.d[i] <= t { b.d[i] } else { 0.0 };
+            let mut acc = [0.0f64; SSE];
+            for c in (0..n).step_by(WIDE) {
+                for (l, a) in acc.iter_mut().enumerate() {
+                    let root = |j: usize| kept(c + j * SSE + l).sqrt();
+                    *a += f64::from((root(0) + root(1)) + (root(2) + root(3)));
+                }
+            }
+            let want = ((acc[0] + acc[1]) + acc[2]) + acc[3];
+            assert_eq!(sum.to_bits(), want.to_bits(), "t {t}");
+            let want_top = (0..n).map(kept).fold(0.0f32, f32::max);
+            assert_eq!(top, want_top, "t {t}");
+        }
     }
 }
