@@ -353,10 +353,11 @@ const GROUPED_MAX: f64 = 1e100;
 /// Whether every coordinate of `points` is 0 or of a magnitude within
 /// `[1 / GROUPED_MAX, GROUPED_MAX]`.
 fn in_grouped_range(points: &[Point3]) -> bool {
-    points
-        .iter()
-        .flatten()
-        .all(|&c| c == 0.0 || (c.abs() >= 1.0 / GROUPED_MAX && c.abs() <= GROUPED_MAX))
+    // Without short-circuits, so that it vectorises.
+    points.iter().flatten().fold(true, |ok, &c| {
+        let a = c.abs();
+        ok & ((a == 0.0) | ((a >= 1.0 / GROUPED_MAX) & (a <= GROUPED_MAX)))
+    })
 }
 
 /// Bit `l` set for each hand point `t + l` (sorted positions, `l < GROUP`) whose aligned
@@ -384,8 +385,8 @@ fn may_beat(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best: f64) -> 
         let dot = (dx * n[0] + dy * n[1] + dz * n[2]).abs();
         let rhs = best + gamma * dot;
         let near = d2 < b2;
-        // A NaN (from a normal that could not be estimated) keeps the point.
-        let aligned = (g1 * d2 < rhs * rhs * (1.0 + 1e-10)) | rhs.is_nan();
+        // The normals are finite (`smallest_eigenvector` scales its input), so `rhs` is.
+        let aligned = g1 * d2 < rhs * rhs * (1.0 + 1e-10);
         maybe[l] = u32::from(near & aligned) << l;
     }
     maybe.iter().fold(0, |m, &b| m | b)
