@@ -356,7 +356,7 @@ fn in_grouped_range(points: &[Point3]) -> bool {
     // Without short-circuits, so that it vectorises.
     points.iter().flatten().fold(true, |ok, &c| {
         let a = c.abs();
-        ok & ((a == 0.0) | ((a >= 1.0 / GROUPED_MAX) & (a <= GROUPED_MAX)))
+        ok & ((a == 0.0) | (1.0 / GROUPED_MAX..=GROUPED_MAX).contains(&a))
     })
 }
 
