@@ -369,8 +369,9 @@ fn in_grouped_range(points: &[Point3]) -> bool {
 /// neither underflow nor overflow: `compute` uses it only when γ and every coordinate
 /// magnitude are at most 10¹⁰⁰ and every non-zero coordinate magnitude at least 10⁻¹⁰⁰
 /// (distinct coordinates then differ by far more than 10⁻¹⁴⁵).
+#[cfg(any(test, not(all(target_arch = "x86_64", target_feature = "sse2"))))]
 #[inline(always)]
-fn may_beat(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best: f64) -> u32 {
+fn may_beat_portable(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best: f64) -> u32 {
     let (xs, ys, zs) = (
         &g.xs[t..t + GROUP],
         &g.ys[t..t + GROUP],
@@ -390,6 +391,41 @@ fn may_beat(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best: f64) -> 
         maybe[l] = u32::from(near & aligned) << l;
     }
     maybe.iter().fold(0, |m, &b| m | b)
+}
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+use may_beat_portable as may_beat;
+
+/// [`may_beat_portable`] in explicit SSE2 lanes (`safe_arch`'s safe wrappers), two points a
+/// register: the same IEEE operations in the same order, so the same bits. Left to
+/// LLVM, the scalar loop's lane masks were gathered into bits through shifts and ors
+/// (0.48 → 0.42 ms for the bench's map).
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[inline(always)]
+fn may_beat(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best: f64) -> u32 {
+    use safe_arch::{bitand_m128d, cmp_lt_mask_m128d, m128d, move_mask_m128d, set_splat_m128d};
+    let splat = set_splat_m128d;
+    let (vx, vy, vz) = (splat(v[0]), splat(v[1]), splat(v[2]));
+    let (nx, ny, nz) = (splat(n[0]), splat(n[1]), splat(n[2]));
+    let b2 = splat(best * best);
+    let g1 = splat((1.0 + gamma) * (1.0 + gamma));
+    let (gam, bestv, margin) = (splat(gamma), splat(best), splat(1.0 + 1e-10));
+    // |x| clears the sign bit.
+    let abs = m128d::from_bits([u64::MAX >> 1; 2]);
+    let mut bits = 0u32;
+    for half in 0..GROUP / 2 {
+        let at = t + 2 * half;
+        let load = |c: &[f64]| m128d::from_array([c[at], c[at + 1]]);
+        let (dx, dy, dz) = (load(&g.xs) - vx, load(&g.ys) - vy, load(&g.zs) - vz);
+        let d2 = dx * dx + dy * dy + dz * dz;
+        let dot = bitand_m128d(dx * nx + dy * ny + dz * nz, abs);
+        let rhs = bestv + gam * dot;
+        let near = cmp_lt_mask_m128d(d2, b2);
+        // The normals are finite (`smallest_eigenvector` scales its input), so `rhs` is.
+        let aligned = cmp_lt_mask_m128d(g1 * d2, rhs * rhs * margin);
+        bits |= (move_mask_m128d(bitand_m128d(near, aligned)) as u32) << (2 * half);
+    }
+    bits
 }
 
 /// The per-object contact signal of a contact map (0 for an empty map).
@@ -525,6 +561,37 @@ mod tests {
             .collect();
         let vals = cm.compute(&object, &hand, 1.0, 10.0).unwrap();
         assert_eq!(vals[3], 1.0);
+    }
+
+    /// The SSE2 group test gives the portable one's bits, on points near the decision
+    /// boundaries and at exact ties.
+    #[test]
+    fn group_test_lanes_agree_with_the_portable_test() {
+        let mut r = crate::rng::Rng::seed_from_u64(7);
+        let hand: Vec<Point3> = (0..64)
+            .map(|_| [r.normal() * 0.02, r.normal() * 0.02, r.normal() * 0.02])
+            .collect();
+        let mut g = Grid::default();
+        g.build(&hand, 0.01).unwrap();
+        let mut set = 0;
+        for _ in 0..20_000 {
+            let v = [r.normal() * 0.02, r.normal() * 0.02, r.normal() * 0.02];
+            let m = [r.normal(), r.normal(), r.normal()];
+            let l = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
+            let n = [m[0] / l, m[1] / l, m[2] / l];
+            let gamma = [0.0, 1.0, 2.5][r.below(3) as usize];
+            let t = r.below(61) as usize;
+            // A best at exactly one point's distance half of the time: the strict `<`.
+            let best = if r.below(2) == 0 {
+                dist2(g.point(t), v).sqrt()
+            } else {
+                r.next_f64() * 0.05
+            };
+            let bits = may_beat(&g, t, v, n, gamma, best);
+            assert_eq!(bits, may_beat_portable(&g, t, v, n, gamma, best));
+            set += bits.count_ones();
+        }
+        assert!(set > 1000, "the test must exercise set bits: {set}");
     }
 
     #[test]

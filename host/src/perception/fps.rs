@@ -135,26 +135,10 @@ pub struct FarthestPointSampler {
     /// Scratch: lower bounds of the groups, and the groups to visit.
     glb: Vec<f64>,
     visit: Vec<u32>,
-    codes: Vec<u64>,
     perm: Vec<u32>,
     tmp: Vec<u32>,
-    radix: super::grid::RadixScratch,
+    morton: super::morton::MortonSort,
 }
-
-/// Bit `i` of `v` (at most 10 bits) moved to bit `3 i`: the Morton interleave of one
-/// axis, in shifts and masks (which vectorise, unlike a table).
-#[inline(always)]
-fn spread3(v: u32) -> u32 {
-    let mut x = v & 0x3ff;
-    x = (x | (x << 16)) & 0x0300_00ff;
-    x = (x | (x << 8)) & 0x0300_f00f;
-    x = (x | (x << 4)) & 0x030c_30c3;
-    (x | (x << 2)) & 0x0924_9249
-}
-
-/// 2⁵²: adding it to a value in `[0, 2³¹)` leaves that value rounded to an integer in the
-/// low mantissa bits, a conversion without the saturation checks of `as`.
-const ROUND_MAGIC: f64 = 4_503_599_627_370_496.0;
 
 impl FarthestPointSampler {
     /// Original indices of `n` farthest points in pick order, starting at `start`.
@@ -241,29 +225,8 @@ impl FarthestPointSampler {
     /// passes). A 32³ curve is fine enough for leaves of 32 points: with 128³ (three
     /// passes) the sampling measured no faster and the sort slower.
     fn morton_order(&mut self, points: &[Point3], lo: Point3, hi: Point3) {
-        let mut scale = [0.0; 3];
-        for a in 0..3 {
-            let ext = hi[a] - lo[a];
-            if ext > 0.0 {
-                scale[a] = f64::from((1u32 << MORTON_BITS) - 1) / ext;
-            }
-        }
-        self.codes.clear();
-        self.codes.extend(points.iter().map(|p| {
-            // In 0..2^MORTON_BITS: the scaled offsets lie in [0, 2^MORTON_BITS - 1] (up
-            // to rounding, which the mask absorbs; only speed depends on the order).
-            let q = |a: usize| {
-                let v = ((p[a] - lo[a]) * scale[a] + ROUND_MAGIC).to_bits() as u32;
-                spread3(v & ((1 << MORTON_BITS) - 1))
-            };
-            u64::from(q(0) | (q(1) << 1) | (q(2) << 2))
-        }));
-        super::grid::radix_sort(
-            &self.codes,
-            3 * MORTON_BITS,
-            &mut self.perm,
-            &mut self.radix,
-        );
+        self.morton
+            .order(points, lo, hi, MORTON_BITS, &mut self.perm);
     }
 
     /// Gathers the points in `perm` order into padded leaves and builds the boxes.

@@ -23,6 +23,7 @@ pub mod frame_stream;
 mod grid;
 pub mod io;
 mod knn;
+mod morton;
 pub mod pipeline;
 pub mod protocol;
 mod radius;
