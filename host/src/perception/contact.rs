@@ -219,7 +219,8 @@ impl ContactMap {
         // value is an upper bound that is usually almost tight.
         self.values.resize(object.len(), 0.0);
         let coherent = self.grid.len() == object.len();
-        let grouped = gamma <= GROUPED_MAX && in_grouped_range(object) && in_grouped_range(hand);
+        let grouped =
+            gamma <= GROUPED_GAMMA_MAX && in_grouped_range(object) && in_grouped_range(hand);
         let mut hint = 0usize;
         for s in 0..object.len() {
             let o = if coherent {
@@ -236,7 +237,8 @@ impl ContactMap {
 
     /// `min_h exp(γ(1 − |cos|)) ‖h − v‖` over the hand grid, and the sorted position of the
     /// minimising hand point; `hint` (a hand position) seeds the search.
-    /// `grouped`: the inputs are in the range where [`may_beat`]'s squared test holds.
+    /// `grouped`: the inputs are in the range where the squared group test holds
+    /// ([`may_beat_portable`]).
     fn aligned_distance(
         &self,
         v: Point3,
@@ -346,9 +348,14 @@ impl ContactMap {
 /// Hand points tested at once before the exact evaluation.
 const GROUP: usize = 4;
 
-/// Largest γ and coordinate magnitude, and smallest non-zero coordinate magnitude, at
-/// which [`may_beat`] is used (see there).
+/// Largest coordinate magnitude, and smallest non-zero coordinate magnitude, at which
+/// the group test is used (see [`may_beat_portable`]).
 const GROUPED_MAX: f64 = 1e100;
+
+/// Largest γ at which the group test is used: with coordinates within [`GROUPED_MAX`],
+/// `(1 + γ)²·d² ≤ 10¹⁰⁰ · 1.2·10²⁰¹`, far from overflow (at γ = 10¹⁰⁰ it overflowed to
+/// +∞, and `+∞ < +∞` cleared the bit of a point when `best` was infinite).
+const GROUPED_GAMMA_MAX: f64 = 1e50;
 
 /// Whether every coordinate of `points` is 0 or of a magnitude within
 /// `[1 / GROUPED_MAX, GROUPED_MAX]`.
@@ -366,9 +373,10 @@ fn in_grouped_range(points: &[Point3]) -> bool {
 /// squared, `(1 + γ)²·d² < (best + γ·|dot|)²`, so that it needs no square root (both
 /// sides are non-negative: `compute` admits only γ ≥ 0), with a relative margin of 10⁻¹⁰
 /// for rounding. A cleared bit is a point that cannot beat `best`, provided the squares
-/// neither underflow nor overflow: `compute` uses it only when γ and every coordinate
-/// magnitude are at most 10¹⁰⁰ and every non-zero coordinate magnitude at least 10⁻¹⁰⁰
-/// (distinct coordinates then differ by far more than 10⁻¹⁴⁵).
+/// neither underflow nor overflow: `compute` uses it only when γ is at most 10⁵⁰, every
+/// coordinate magnitude at most 10¹⁰⁰ and every non-zero coordinate magnitude at least
+/// 10⁻¹⁰⁰ (distinct coordinates then differ by far more than 10⁻¹⁴⁵; `best²` and
+/// `rhs²` may overflow to +∞, which only sets bits).
 #[cfg(any(test, not(all(target_arch = "x86_64", target_feature = "sse2"))))]
 #[inline(always)]
 fn may_beat_portable(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best: f64) -> u32 {
@@ -399,7 +407,7 @@ use may_beat_portable as may_beat;
 /// [`may_beat_portable`] in explicit SSE2 lanes (`safe_arch`'s safe wrappers), two points a
 /// register: the same IEEE operations in the same order, so the same bits. Left to
 /// LLVM, the scalar loop's lane masks were gathered into bits through shifts and ors
-/// (0.48 → 0.42 ms for the bench's map).
+/// (the bench's map: 0.48 → 0.43 ms).
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
 #[inline(always)]
 fn may_beat(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best: f64) -> u32 {
@@ -563,6 +571,27 @@ mod tests {
         assert_eq!(vals[3], 1.0);
     }
 
+    /// A huge γ with far hand points: `(1 + γ)²·d²` must not overflow in the group test
+    /// (it cleared the bit of a hand point straight along the normal, the only finite
+    /// value, when the hint's value was infinite).
+    #[test]
+    fn huge_gamma_keeps_the_one_finite_value() {
+        let object: Vec<Point3> = (0..16)
+            .map(|i| [f64::from(i % 4), f64::from(i / 4), 0.0])
+            .collect();
+        let mut cm = ContactMap::default();
+        let normals = cm.estimate_normals(&object, 16).unwrap().to_vec();
+        assert_eq!(normals[0].map(f64::abs), [0.0, 0.0, 1.0]);
+        // First in the grid's order (lowest z): off the normal, an infinite value.
+        let mut hand = vec![[1e60, 0.0, 0.0]];
+        hand.extend([[0.0, 0.0, 1e60]; 4]);
+        let (gamma, theta) = (1e100, 1e-61);
+        let vals = cm.compute(&object, &hand, gamma, theta).unwrap().to_vec();
+        let want = 1.0 - (theta * brute(object[0], normals[0], &hand, gamma) / 2.0).tanh();
+        assert!(want > 0.9, "{want}");
+        assert_eq!(vals[0], want);
+    }
+
     /// The SSE2 group test gives the portable one's bits, on points near the decision
     /// boundaries and at exact ties.
     #[test]
@@ -581,7 +610,8 @@ mod tests {
             let n = [m[0] / l, m[1] / l, m[2] / l];
             let gamma = [0.0, 1.0, 2.5][r.below(3) as usize];
             let t = r.below(61) as usize;
-            // A best at exactly one point's distance half of the time: the strict `<`.
+            // Half of the time a best at the root of one point's squared distance:
+            // near-ties of the strict `<` (exact ties where the root squares back).
             let best = if r.below(2) == 0 {
                 dist2(g.point(t), v).sqrt()
             } else {

@@ -1,6 +1,6 @@
-//! Morton (Z-order) sorting of a cloud, shared by the hierarchies that cut points into
-//! small spatially compact runs: farthest point sampling's leaves and the contact map's
-//! hand leaves. Only speed depends on the order; every result is independent of it.
+//! Morton (Z-order) sorting of a cloud, for hierarchies that cut points into small
+//! spatially compact runs (farthest point sampling's leaves). Only speed depends on the
+//! order; every result is independent of it.
 
 use super::Point3;
 use super::grid::{RadixScratch, radix_sort};
@@ -28,9 +28,10 @@ pub(crate) struct MortonSort {
 }
 
 impl MortonSort {
-    /// `perm` becomes the indices of `points` in the Morton order of a `2^bits` cube
-    /// spanning the bounds `lo..hi` (a stable radix sort of `3 bits`-bit codes; `bits`
-    /// at most 10). Finite points only; a degenerate axis contributes nothing.
+    /// `perm` becomes the indices of `points` in the Morton order of a grid of `2^bits`
+    /// cells a side spanning the bounds `lo..hi` (a stable radix sort of `3 bits`-bit
+    /// codes; `bits` is clamped to 1..=10). Finite points only; a degenerate axis
+    /// contributes nothing.
     pub(crate) fn order(
         &mut self,
         points: &[Point3],
