@@ -592,8 +592,8 @@ mod tests {
         assert_eq!(vals[0], want);
     }
 
-    /// The SSE2 group test gives the portable one's bits, on points near the decision
-    /// boundaries and at exact ties.
+    /// The SSE2 group test gives the portable one's bits, on random groups and on
+    /// near-ties of its distance test.
     #[test]
     fn group_test_lanes_agree_with_the_portable_test() {
         let mut r = crate::rng::Rng::seed_from_u64(7);
