@@ -20,6 +20,20 @@ pub fn crop_indices(
     min: Point3,
     max: Point3,
 ) -> Result<Vec<usize>, FilterError> {
+    let mut kept = Vec::new();
+    crop_indices_into(points, min, max, &mut kept)?;
+    Ok(kept)
+}
+
+/// [`crop_indices`] into `kept` (cleared first), so that a caller running every frame
+/// reuses one buffer.
+pub fn crop_indices_into(
+    points: &[Point3],
+    min: Point3,
+    max: Point3,
+    kept: &mut Vec<usize>,
+) -> Result<(), FilterError> {
+    kept.clear();
     for a in 0..3 {
         if !(min[a].is_finite() && max[a].is_finite() && min[a] <= max[a]) {
             return Err(FilterError::InvalidParameter {
@@ -37,23 +51,40 @@ pub fn crop_indices(
             & (p[2] >= min[2])
             & (p[2] <= max[2])
     };
-    let mut kept = Vec::with_capacity(points.len());
+    kept.reserve(points.len());
     for (i, p) in points.iter().enumerate() {
         if inside(p) {
             kept.push(i);
         }
     }
-    Ok(kept)
+    Ok(())
 }
 
 /// Indices (ascending) of a uniformly random subset of `k` of `0..n` (all of them if
 /// `k >= n`), drawn with a generator seeded by `seed`.
 pub fn random_subset(n: usize, k: usize, seed: u64) -> Vec<usize> {
+    let mut out = Vec::new();
+    random_subset_into(n, k, seed, &mut Vec::new(), &mut out);
+    out
+}
+
+/// [`random_subset`] into `out` (cleared first), with `bits` as the scratch bitmap: the
+/// same subset, without allocating once the buffers are large enough.
+pub fn random_subset_into(
+    n: usize,
+    k: usize,
+    seed: u64,
+    bits: &mut Vec<u64>,
+    out: &mut Vec<usize>,
+) {
+    out.clear();
     if k >= n {
-        return (0..n).collect();
+        out.extend(0..n);
+        return;
     }
     let mut rng = Rng::seed_from_u64(seed);
-    let mut bits = vec![0u64; n.div_ceil(64)];
+    bits.clear();
+    bits.resize(n.div_ceil(64), 0);
     let set = |i: usize, bits: &mut [u64]| -> bool {
         let (w, b) = (i / 64, 1u64 << (i % 64));
         let was = bits[w] & b != 0;
@@ -64,11 +95,11 @@ pub fn random_subset(n: usize, k: usize, seed: u64) -> Vec<usize> {
     // Every k-subset is equally likely.
     for j in n - k..n {
         let t = rng.below(j as u64 + 1) as usize;
-        if set(t, &mut bits) {
-            set(j, &mut bits);
+        if set(t, bits) {
+            set(j, bits);
         }
     }
-    let mut out = Vec::with_capacity(k);
+    out.reserve(k);
     for (w, &word) in bits.iter().enumerate() {
         let mut word = word;
         while word != 0 {
@@ -76,12 +107,17 @@ pub fn random_subset(n: usize, k: usize, seed: u64) -> Vec<usize> {
             word &= word - 1;
         }
     }
-    out
 }
 
 /// The points at `indices`, in that order.
 pub fn select(points: &[Point3], indices: &[usize]) -> Vec<Point3> {
     indices.iter().map(|&i| points[i]).collect()
+}
+
+/// [`select`] into `out` (cleared first).
+pub fn select_into(points: &[Point3], indices: &[usize], out: &mut Vec<Point3>) {
+    out.clear();
+    out.extend(indices.iter().map(|&i| points[i]));
 }
 
 #[cfg(test)]

@@ -150,18 +150,35 @@ impl FarthestPointSampler {
         n: usize,
         start: usize,
     ) -> Result<Vec<usize>, FilterError> {
-        self.sample_ordered(points, None, n, start)
+        let mut out = Vec::new();
+        self.sample_ordered(points, None, n, start, &mut out)?;
+        Ok(out)
     }
 
-    /// Like [`Self::sample`]; `order`, if given, is a permutation of the point indices that
-    /// keeps nearby points together, used instead of the Morton order (speed only).
+    /// [`Self::sample`] into `out` (cleared first), so that a caller sampling every frame
+    /// reuses one buffer.
+    pub fn sample_into(
+        &mut self,
+        points: &[Point3],
+        n: usize,
+        start: usize,
+        out: &mut Vec<usize>,
+    ) -> Result<(), FilterError> {
+        self.sample_ordered(points, None, n, start, out)
+    }
+
+    /// Like [`Self::sample_into`]; `order`, if given, is a permutation of the point
+    /// indices that keeps nearby points together, used instead of the Morton order (speed
+    /// only).
     pub(crate) fn sample_ordered(
         &mut self,
         points: &[Point3],
         order: Option<&[u32]>,
         n: usize,
         start: usize,
-    ) -> Result<Vec<usize>, FilterError> {
+        out: &mut Vec<usize>,
+    ) -> Result<(), FilterError> {
+        out.clear();
         let len = points.len();
         if n > len {
             return Err(FilterError::NotEnoughPoints {
@@ -170,7 +187,7 @@ impl FarthestPointSampler {
             });
         }
         if n == 0 {
-            return Ok(Vec::new());
+            return Ok(());
         }
         if start >= len {
             return Err(FilterError::StartIndexOutOfRange { index: start, len });
@@ -179,7 +196,7 @@ impl FarthestPointSampler {
             return Err(FilterError::TooManyPoints { n: len });
         }
         self.build(points, order)?;
-        let mut out = Vec::with_capacity(n);
+        out.reserve(n);
         let mut cur = start;
         loop {
             out.push(cur);
@@ -199,12 +216,12 @@ impl FarthestPointSampler {
         if n == len && out.len() < n {
             // Open3D returns the whole cloud when asked for all of it: add the duplicates.
             let mut picked = vec![false; len];
-            for &i in &out {
+            for &i in out.iter() {
                 picked[i] = true;
             }
             out.extend((0..len).filter(|&i| !picked[i]));
         }
-        Ok(out)
+        Ok(())
     }
 
     fn build(&mut self, points: &[Point3], order: Option<&[u32]>) -> Result<(), FilterError> {
@@ -461,15 +478,15 @@ mod tests {
             .map(|i| i as u32)
             .collect();
         let mut f = FarthestPointSampler::default();
-        assert_eq!(
-            f.sample_ordered(&pts, Some(&shuffled), 300, 17).unwrap(),
-            want
-        );
+        // A stale, longer output buffer is cleared, not appended to.
+        let mut got = vec![usize::MAX; 400];
+        f.sample_ordered(&pts, Some(&shuffled), 300, 17, &mut got)
+            .unwrap();
+        assert_eq!(got, want);
         // not a permutation: ignored (Morton order is used)
-        assert_eq!(
-            f.sample_ordered(&pts, Some(&[0, 0, 1]), 300, 17).unwrap(),
-            want
-        );
+        f.sample_ordered(&pts, Some(&[0, 0, 1]), 300, 17, &mut got)
+            .unwrap();
+        assert_eq!(got, want);
     }
 
     #[test]

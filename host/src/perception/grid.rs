@@ -70,6 +70,9 @@ pub(crate) struct Grid {
     keys: Vec<u64>,
     perm: Vec<u32>,
     radix: RadixScratch,
+    /// A caller's subsample for [`Grid::occupancy_pairs`] (kept, so that estimating a
+    /// cell size every frame does not allocate).
+    pub sample: Vec<Point3>,
 }
 
 #[inline]

@@ -8,8 +8,10 @@
 //! keep, and the output is in input order too (as Open3D's `farthest_point_down_sample`),
 //! so from the same downsampled cloud the output equals Open3D's point for point.
 //!
-//! A [`DenoisePipeline`] owns every buffer and spatial index, so a frame allocates little
-//! besides its outputs. When the clustered cloud has no more points than `fps.points`, it
+//! A [`DenoisePipeline`] owns every buffer and spatial index, so that once warm a frame
+//! allocates only its output (at most `fps.points` points). Per-frame buffers of a few
+//! hundred kilobytes freed and allocated again made the allocator hand memory back to the
+//! system and fault it in again, up to a tenth of the pipeline's time. When the clustered cloud has no more points than `fps.points`, it
 //! is returned whole (Open3D would refuse to sample).
 
 use std::time::{Duration, Instant};
@@ -17,7 +19,7 @@ use std::time::{Duration, Instant};
 use super::Point3;
 use super::config::{ClusterSelection, PerceptionConfig};
 use super::count_bounds::KthBounds;
-use super::crop::{crop_indices, random_subset, select};
+use super::crop::{crop_indices_into, random_subset_into, select, select_into};
 use super::dbscan::{Dbscan, largest_cluster, nearest_cluster};
 use super::error::FilterError;
 use super::fps::FarthestPointSampler;
@@ -74,6 +76,39 @@ pub struct DenoisePipeline {
     removed: Vec<Point3>,
     /// Per sorted point of the grid the radius stages run on: alive for the stage.
     alive_sorted: Vec<bool>,
+    /// The crop and downsample's buffers.
+    front: FrontBuffers,
+    /// The later stages' buffers.
+    stages: StageBuffers,
+}
+
+/// Buffers of the crop and the downsample, reused from frame to frame.
+#[derive(Debug, Clone, Default)]
+struct FrontBuffers {
+    /// Indices of the input inside the crop box.
+    cropped: Vec<usize>,
+    /// The downsample's bitmap and chosen positions among `cropped`.
+    bits: Vec<u64>,
+    subset: Vec<usize>,
+    /// The downsampled cloud.
+    down: Vec<Point3>,
+}
+
+/// Buffers of the stages after the downsample, reused from frame to frame.
+#[derive(Debug, Clone, Default)]
+struct StageBuffers {
+    /// Indices kept by the statistical filter; per input point, alive after a stage.
+    sor_kept: Vec<usize>,
+    alive: Vec<bool>,
+    /// The statistical filter's output and, by its indices, the radius filter's kept.
+    after_sor: Vec<Point3>,
+    ror_kept: Vec<usize>,
+    /// The radius filter's output and its points' DBSCAN labels.
+    after_ror: Vec<Point3>,
+    labels: Vec<i32>,
+    /// The chosen cluster and the picks of farthest point sampling.
+    cluster: Vec<Point3>,
+    picks: Vec<usize>,
 }
 
 impl DenoisePipeline {
@@ -90,6 +125,8 @@ impl DenoisePipeline {
             stage_kth_m: Vec::new(),
             removed: Vec::new(),
             alive_sorted: Vec::new(),
+            front: FrontBuffers::default(),
+            stages: StageBuffers::default(),
         })
     }
 
@@ -100,22 +137,44 @@ impl DenoisePipeline {
         points: &[Point3],
         tracked_centroid: Option<Point3>,
     ) -> Result<PipelineOutput, FilterError> {
+        // The buffers are taken out for the run (no allocation), so that the stages can
+        // borrow `self` beside them.
+        let mut front = std::mem::take(&mut self.front);
+        let out = self.run_with(points, tracked_centroid, &mut front);
+        self.front = front;
+        out
+    }
+
+    fn run_with(
+        &mut self,
+        points: &[Point3],
+        tracked_centroid: Option<Point3>,
+        f: &mut FrontBuffers,
+    ) -> Result<PipelineOutput, FilterError> {
         let mut report = StageReport::default();
         let t = Instant::now();
         let c = &self.config.crop;
-        let kept = crop_indices(points, c.min_m, c.max_m)?;
+        crop_indices_into(points, c.min_m, c.max_m, &mut f.cropped)?;
         report.time[0] = t.elapsed();
-        report.points_after[0] = kept.len();
+        report.points_after[0] = f.cropped.len();
 
         // The subset is drawn among the cropped points and taken from the input directly
         // (the cropped cloud itself is never copied).
         let t = Instant::now();
         let d = &self.config.downsample;
-        let sub = random_subset(kept.len(), d.max_points, d.seed);
-        let down: Vec<Point3> = sub.iter().map(|&j| points[kept[j]]).collect();
+        random_subset_into(
+            f.cropped.len(),
+            d.max_points,
+            d.seed,
+            &mut f.bits,
+            &mut f.subset,
+        );
+        f.down.clear();
+        f.down
+            .extend(f.subset.iter().map(|&j| points[f.cropped[j]]));
         report.time[1] = t.elapsed();
-        report.points_after[1] = down.len();
-        self.denoise_downsampled(&down, tracked_centroid, report)
+        report.points_after[1] = f.down.len();
+        self.denoise_downsampled(&f.down, tracked_centroid, report)
     }
 
     /// The stages after the downsample (SOR, ROR, DBSCAN, cluster choice, FPS), on an
@@ -125,7 +184,20 @@ impl DenoisePipeline {
         &mut self,
         points: &[Point3],
         tracked_centroid: Option<Point3>,
+        report: StageReport,
+    ) -> Result<PipelineOutput, FilterError> {
+        let mut b = std::mem::take(&mut self.stages);
+        let out = self.denoise_with(points, tracked_centroid, report, &mut b);
+        self.stages = b;
+        out
+    }
+
+    fn denoise_with(
+        &mut self,
+        points: &[Point3],
+        tracked_centroid: Option<Point3>,
         mut report: StageReport,
+        b: &mut StageBuffers,
     ) -> Result<PipelineOutput, FilterError> {
         // Copies of the stage parameters, so that the stages can borrow `self` mutably.
         let PerceptionConfig {
@@ -139,49 +211,54 @@ impl DenoisePipeline {
         }
         let n = points.len();
         let t = Instant::now();
-        let kept = self.sor.run(points, sor.neighbors, sor.std_ratio)?;
+        self.sor
+            .run_into(points, sor.neighbors, sor.std_ratio, &mut b.sor_kept)?;
         self.sor.kth_bounds(&mut self.kth_m);
         report.time[2] = t.elapsed();
-        report.points_after[2] = kept.len();
-        if kept.is_empty() {
+        report.points_after[2] = b.sor_kept.len();
+        if b.sor_kept.is_empty() {
             return Err(FilterError::Empty { stage: "sor" });
         }
         // The radius filter and DBSCAN count neighbours; the statistical filter's k-th
         // distances decide most of those counts (see `count_bounds`).
         let k = sor.neighbors.min(n);
-        let mut alive = vec![false; n];
-        for &i in &kept {
-            alive[i] = true;
+        b.alive.clear();
+        b.alive.resize(n, false);
+        for &i in &b.sor_kept {
+            b.alive[i] = true;
         }
 
-        let (after_ror, labels) = self.radius_stages(points, &kept, &mut alive, k, &mut report)?;
+        self.radius_stages(points, k, &mut report, b)?;
+        let (after_ror, labels) = (&b.after_ror, &b.labels);
         report.points_after[4] = labels.iter().filter(|&&l| l >= 0).count();
 
         let t = Instant::now();
         let chosen = match (db.keep, tracked_centroid) {
-            (ClusterSelection::NearestToTracked, Some(c)) => {
-                nearest_cluster(&after_ror, &labels, c)
-            }
-            _ => largest_cluster(&labels),
+            (ClusterSelection::NearestToTracked, Some(c)) => nearest_cluster(after_ror, labels, c),
+            _ => largest_cluster(labels),
         }
         .ok_or(FilterError::Empty { stage: "dbscan" })?;
-        let cluster: Vec<Point3> = after_ror
-            .iter()
-            .zip(&labels)
-            .filter(|&(_, &l)| l == chosen)
-            .map(|(p, _)| *p)
-            .collect();
+        let cluster = &mut b.cluster;
+        cluster.clear();
+        cluster.extend(
+            after_ror
+                .iter()
+                .zip(labels)
+                .filter(|&(_, &l)| l == chosen)
+                .map(|(p, _)| *p),
+        );
         report.time[5] = t.elapsed();
         report.points_after[5] = cluster.len();
 
         let t = Instant::now();
         let out = if cluster.len() <= fps.points {
-            cluster
+            cluster.clone()
         } else {
             let start = fps.start_index.min(cluster.len() - 1);
-            let mut idx = self.fps.sample(&cluster, fps.points, start)?;
-            idx.sort_unstable();
-            select(&cluster, &idx)
+            self.fps
+                .sample_into(cluster, fps.points, start, &mut b.picks)?;
+            b.picks.sort_unstable();
+            select(cluster, &b.picks)
         };
         report.time[6] = t.elapsed();
         report.points_after[6] = out.len();
@@ -193,9 +270,10 @@ impl DenoisePipeline {
 }
 
 impl DenoisePipeline {
-    /// The radius filter and DBSCAN after the statistical filter (which kept `kept`,
-    /// flagged in `alive`, indices of `points`): the radius filter's kept points and
-    /// their DBSCAN labels; `alive` ends as the radius filter's kept flags.
+    /// The radius filter and DBSCAN after the statistical filter (which kept
+    /// `b.sor_kept`, flagged in `b.alive`, indices of `points`): the radius filter's kept
+    /// points into `b.after_ror` and their DBSCAN labels into `b.labels`; `b.alive` ends
+    /// as the radius filter's kept flags.
     ///
     /// Both count neighbours on one radius grid. When the statistical filter's own grid
     /// has cells small enough for the radius (dense clouds), it is that grid, with the
@@ -204,11 +282,10 @@ impl DenoisePipeline {
     fn radius_stages(
         &mut self,
         points: &[Point3],
-        kept: &[usize],
-        alive: &mut [bool],
         k: usize,
         report: &mut StageReport,
-    ) -> Result<(Vec<Point3>, Vec<i32>), FilterError> {
+        b: &mut StageBuffers,
+    ) -> Result<(), FilterError> {
         let PerceptionConfig {
             ror, dbscan: db, ..
         } = self.config;
@@ -217,27 +294,32 @@ impl DenoisePipeline {
         // cloud has tiny kNN cells).
         let (h, cell) = (self.sor.grid().h, cell_size(ror.radius_m));
         if db.eps_m == ror.radius_m && h <= cell && h >= SOR_GRID_MIN_CELL * cell {
-            return self.radius_stages_on_sor_grid(points, alive, k, report);
+            return self.radius_stages_on_sor_grid(points, k, report, b);
         }
         let t = Instant::now();
-        let after_sor = select(points, kept);
-        self.split_by(points, alive);
+        select_into(points, &b.sor_kept, &mut b.after_sor);
+        self.split_by(points, &b.alive);
         let bounds = KthBounds {
             k,
             kth_m: &self.stage_kth_m,
             removed: &self.removed,
         };
-        let kept_ror =
-            self.ror
-                .run_bounded(&after_sor, ror.radius_m, ror.min_points, Some(&bounds))?;
+        self.ror.run_bounded(
+            &b.after_sor,
+            ror.radius_m,
+            ror.min_points,
+            Some(&bounds),
+            &mut b.ror_kept,
+        )?;
+        let alive = &mut b.alive;
         alive.fill(false);
-        for &j in &kept_ror {
-            alive[kept[j]] = true;
+        for &j in &b.ror_kept {
+            alive[b.sor_kept[j]] = true;
         }
-        let after_ror = select_mask(points, alive);
+        select_mask(points, alive, &mut b.after_ror);
         report.time[3] = t.elapsed();
-        report.points_after[3] = after_ror.len();
-        if after_ror.is_empty() {
+        report.points_after[3] = b.after_ror.len();
+        if b.after_ror.is_empty() {
             return Err(FilterError::Empty { stage: "ror" });
         }
 
@@ -248,11 +330,12 @@ impl DenoisePipeline {
         } else {
             None
         };
-        let labels = match shared {
+        b.labels.clear();
+        match shared {
             Some((grid, search)) => {
                 // The bounds of the grid's points (the statistical filter's kept ones),
                 // and every point removed by either filter.
-                unflagged(points, alive, &mut self.removed);
+                unflagged(points, &b.alive, &mut self.removed);
                 let bounds = KthBounds {
                     k,
                     kth_m: &self.stage_kth_m,
@@ -266,31 +349,37 @@ impl DenoisePipeline {
                     Some(&bounds),
                 )?;
                 // In the order of the radius filter's kept points.
-                kept_ror.iter().map(|&j| all[j]).collect()
+                b.labels.extend(b.ror_kept.iter().map(|&j| all[j]));
             }
             None => {
-                self.split_by(points, alive);
+                self.split_by(points, &b.alive);
                 let bounds = KthBounds {
                     k,
                     kth_m: &self.stage_kth_m,
                     removed: &self.removed,
                 };
-                self.dbscan
-                    .run_bounded(&after_ror, db.eps_m, db.min_points, Some(&bounds))?
+                let all = self.dbscan.run_bounded(
+                    &b.after_ror,
+                    db.eps_m,
+                    db.min_points,
+                    Some(&bounds),
+                )?;
+                b.labels.extend_from_slice(all);
             }
-        };
+        }
         report.time[4] = t.elapsed();
-        Ok((after_ror, labels))
+        Ok(())
     }
 
     /// [`Self::radius_stages`] on the statistical filter's grid.
     fn radius_stages_on_sor_grid(
         &mut self,
         points: &[Point3],
-        alive: &mut [bool],
         k: usize,
         report: &mut StageReport,
-    ) -> Result<(Vec<Point3>, Vec<i32>), FilterError> {
+        b: &mut StageBuffers,
+    ) -> Result<(), FilterError> {
+        let alive = &mut b.alive;
         let PerceptionConfig {
             ror, dbscan: db, ..
         } = self.config;
@@ -317,10 +406,10 @@ impl DenoisePipeline {
             Some(&bounds),
         )?;
         alive.copy_from_slice(keep);
-        let after_ror = select_mask(points, alive);
+        select_mask(points, alive, &mut b.after_ror);
         report.time[3] = t.elapsed();
-        report.points_after[3] = after_ror.len();
-        if after_ror.is_empty() {
+        report.points_after[3] = b.after_ror.len();
+        if b.after_ror.is_empty() {
             return Err(FilterError::Empty { stage: "ror" });
         }
 
@@ -344,14 +433,15 @@ impl DenoisePipeline {
             db.min_points,
             Some(&bounds),
         )?;
-        let labels = all
-            .iter()
-            .zip(alive.iter())
-            .filter(|(_, a)| **a)
-            .map(|(l, _)| *l)
-            .collect();
+        b.labels.clear();
+        b.labels.extend(
+            all.iter()
+                .zip(alive.iter())
+                .filter(|(_, a)| **a)
+                .map(|(l, _)| *l),
+        );
         report.time[4] = t.elapsed();
-        Ok((after_ror, labels))
+        Ok(())
     }
 
     /// Splits the statistical filter's input by `alive`: the k-th distance bounds of the
@@ -395,19 +485,22 @@ fn stage_flags(
     alive_sorted.extend(grid.orig.iter().map(|&o| alive[o as usize]));
 }
 
-/// Points of `points` whose flag is set, in order.
-fn select_mask(points: &[Point3], mask: &[bool]) -> Vec<Point3> {
-    points
-        .iter()
-        .zip(mask)
-        .filter(|(_, m)| **m)
-        .map(|(p, _)| *p)
-        .collect()
+/// Points of `points` whose flag is set, in order, into `out` (cleared first).
+fn select_mask(points: &[Point3], mask: &[bool], out: &mut Vec<Point3>) {
+    out.clear();
+    out.extend(
+        points
+            .iter()
+            .zip(mask)
+            .filter(|(_, m)| **m)
+            .map(|(p, _)| *p),
+    );
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::perception::crop::{crop_indices, random_subset};
 
     fn noisy_box(seed: u64) -> Vec<Point3> {
         let mut r = crate::rng::Rng::seed_from_u64(seed);

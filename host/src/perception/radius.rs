@@ -68,7 +68,9 @@ impl RadiusSearch {
         check(radius, name)?;
         let cell_within = grid.h <= cell_size(radius);
         let reach = (radius / grid.h * (1.0 + BOUND_MARGIN)).floor() as i64 + 1;
-        let mut rows = Vec::new();
+        // One allocation for the usual reaches (the capacity is only a hint).
+        let side = usize::try_from(reach.saturating_mul(2).saturating_add(1)).unwrap_or(0);
+        let mut rows = Vec::with_capacity(side.min(64).pow(2));
         for dz in -reach..=reach {
             for dy in -reach..=reach {
                 rows.push((dy, dz));

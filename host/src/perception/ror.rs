@@ -30,31 +30,37 @@ impl RadiusOutlierFilter {
         radius_m: f64,
         min_points: usize,
     ) -> Result<Vec<usize>, FilterError> {
-        self.run_bounded(points, radius_m, min_points, None)
+        let mut kept = Vec::new();
+        self.run_bounded(points, radius_m, min_points, None, &mut kept)?;
+        Ok(kept)
     }
 
-    /// [`Self::run`], with the statistical filter's k-th distances deciding the points
-    /// they can (see [`super::count_bounds`]); the result is the same.
+    /// [`Self::run`] into `kept` (cleared first), with the statistical filter's k-th
+    /// distances deciding the points they can (see [`super::count_bounds`]); the result
+    /// is the same.
     pub(crate) fn run_bounded(
         &mut self,
         points: &[Point3],
         radius_m: f64,
         min_points: usize,
         bounds: Option<&KthBounds<'_>>,
-    ) -> Result<Vec<usize>, FilterError> {
+        kept: &mut Vec<usize>,
+    ) -> Result<(), FilterError> {
         self.search = None;
+        kept.clear();
         validate(min_points)?;
         let search = RadiusSearch::build(points, radius_m, "ror radius_m", &mut self.grid)?;
         decide(&mut self.work, &self.grid, &search, &[], min_points, bounds);
         self.search = Some(search);
-        Ok(self
-            .work
-            .keep
-            .iter()
-            .enumerate()
-            .filter(|(_, k)| **k)
-            .map(|(i, _)| i)
-            .collect())
+        kept.extend(
+            self.work
+                .keep
+                .iter()
+                .enumerate()
+                .filter(|(_, k)| **k)
+                .map(|(i, _)| i),
+        );
+        Ok(())
     }
 
     /// The decision for the points of `grid` (a radius grid of `search`) with

@@ -52,9 +52,24 @@ impl StatisticalOutlierFilter {
         neighbors: usize,
         std_ratio: f64,
     ) -> Result<Vec<usize>, FilterError> {
+        let mut kept = Vec::new();
+        self.run_into(points, neighbors, std_ratio, &mut kept)?;
+        Ok(kept)
+    }
+
+    /// [`Self::run`] into `kept` (cleared first), so that a caller running every frame
+    /// reuses one buffer.
+    pub fn run_into(
+        &mut self,
+        points: &[Point3],
+        neighbors: usize,
+        std_ratio: f64,
+        kept: &mut Vec<usize>,
+    ) -> Result<(), FilterError> {
+        kept.clear();
         validate(neighbors, std_ratio)?;
         if points.is_empty() {
-            return Ok(Vec::new());
+            return Ok(());
         }
         self.build_grid(points, neighbors)?;
         // The f32 means decide every point unless one lies within their error of the
@@ -63,11 +78,12 @@ impl StatisticalOutlierFilter {
         self.bounded.resize(points.len(), MeanDistance::default());
         self.knn
             .mean_distances(&self.grid, neighbors, &mut self.bounded);
-        if let Some(kept) = keep_by_bounded_threshold(&self.bounded, std_ratio) {
-            return Ok(kept);
+        if keep_by_bounded_threshold(&self.bounded, std_ratio, kept) {
+            return Ok(());
         }
         self.exact_means(neighbors);
-        Ok(keep_by_threshold(&self.avg, std_ratio))
+        keep_by_threshold(&self.avg, std_ratio, kept);
+        Ok(())
     }
 
     /// The grid of the last run (over its input points, by their indices).
@@ -154,23 +170,30 @@ fn threshold(avg: impl Iterator<Item = f64> + Clone, n: usize, std_ratio: f64) -
 }
 
 /// Open3D's decision over the exact per-point mean distances.
-fn keep_by_threshold(avg: &[f64], std_ratio: f64) -> Vec<usize> {
+/// Into `kept` (cleared first).
+fn keep_by_threshold(avg: &[f64], std_ratio: f64, kept: &mut Vec<usize>) {
     let threshold = threshold(avg.iter().copied(), avg.len(), std_ratio);
-    avg.iter()
-        .enumerate()
-        .filter(|&(_, &a)| a > 0.0 && a < threshold)
-        .map(|(i, _)| i)
-        .collect()
+    kept.clear();
+    kept.extend(
+        avg.iter()
+            .enumerate()
+            .filter(|&(_, &a)| a > 0.0 && a < threshold)
+            .map(|(i, _)| i),
+    );
 }
 
-/// Open3D's decision from means known within their error bounds, or `None` if some point
-/// is not decided by them. Every inexact mean is known to be > 0, so the set `V` of points
+/// Open3D's decision from means known within their error bounds, into `kept` (cleared
+/// first); false, with `kept` to be discarded, if some point is not decided by them. Every inexact mean is known to be > 0, so the set `V` of points
 /// in the sums is the exact one. With `eᵢ` the bounds, the mean moves by at most
 /// `dm = Σeᵢ / n`, the deviations `aᵢ − mean` (i in `V`) by `eᵢ + dm` each, so their
 /// Euclidean norm by at most `‖e‖ + √n·dm` and the standard deviation by that over
 /// `√(n − 1)`. Each side's threshold is n-term f64 sums: a relative `(4n + 16)·2⁻⁵³`
 /// covers the rounding of both.
-fn keep_by_bounded_threshold(means: &[MeanDistance], std_ratio: f64) -> Option<Vec<usize>> {
+fn keep_by_bounded_threshold(
+    means: &[MeanDistance],
+    std_ratio: f64,
+    kept: &mut Vec<usize>,
+) -> bool {
     let n = means.len();
     let t = threshold(means.iter().map(|m| m.mean), n, std_ratio);
     let (sum_e, sum_e2) = means.iter().fold((0.0f64, 0.0f64), |(s, s2), m| {
@@ -185,7 +208,8 @@ fn keep_by_bounded_threshold(means: &[MeanDistance], std_ratio: f64) -> Option<V
     };
     let rounding = (4.0 * nf + 16.0) * (f64::EPSILON / 2.0);
     let dt = (dm + std_ratio * ds) * (1.0 + 1e-6) + rounding * t.abs();
-    let mut kept = Vec::with_capacity(n);
+    kept.clear();
+    kept.reserve(n);
     for (i, m) in means.iter().enumerate() {
         if m.err == 0.0 && m.mean <= 0.0 {
             continue;
@@ -195,10 +219,10 @@ fn keep_by_bounded_threshold(means: &[MeanDistance], std_ratio: f64) -> Option<V
         if m.mean + m.err < t - dt {
             kept.push(i);
         } else if !removed {
-            return None;
+            return false;
         }
     }
-    Some(kept)
+    true
 }
 
 /// One-shot statistical outlier removal; see the module docs for the exact semantics.
@@ -215,6 +239,19 @@ mod tests {
     use super::*;
     use crate::perception::grid::dist2;
 
+    /// [`keep_by_bounded_threshold`] as an option (`None`: undecided).
+    fn bounded(means: &[MeanDistance], ratio: f64) -> Option<Vec<usize>> {
+        let mut kept = vec![usize::MAX; 3];
+        keep_by_bounded_threshold(means, ratio, &mut kept).then_some(kept)
+    }
+
+    /// [`keep_by_threshold`] into a new vector.
+    fn plain_rule(avg: &[f64], ratio: f64) -> Vec<usize> {
+        let mut kept = vec![usize::MAX; 3];
+        keep_by_threshold(avg, ratio, &mut kept);
+        kept
+    }
+
     /// Direct transcription of the semantics with brute-force neighbours.
     fn reference(points: &[Point3], k: usize, ratio: f64) -> Vec<usize> {
         let avg: Vec<f64> = points
@@ -230,7 +267,7 @@ mod tests {
                 s / kk as f64
             })
             .collect();
-        keep_by_threshold(&avg, ratio)
+        plain_rule(&avg, ratio)
     }
 
     #[test]
@@ -312,19 +349,19 @@ mod tests {
         let exact = |v: f64| MeanDistance { mean: v, err: 0.0 };
         let mut means: Vec<MeanDistance> = (1..=50).map(|i| exact(i as f64 * 1e-3)).collect();
         let t = threshold(means.iter().map(|m| m.mean), means.len(), 1.0);
-        let all_exact = keep_by_bounded_threshold(&means, 1.0).unwrap();
+        let all_exact = bounded(&means, 1.0).unwrap();
         let plain: Vec<f64> = means.iter().map(|m| m.mean).collect();
-        assert_eq!(all_exact, keep_by_threshold(&plain, 1.0));
+        assert_eq!(all_exact, plain_rule(&plain, 1.0));
         // A mean whose error bound reaches the threshold is undecided.
         let (j, gap) = means.iter().map(|m| (m.mean - t).abs()).enumerate().fold(
             (0, f64::INFINITY),
             |b, (i, g)| if g < b.1 { (i, g) } else { b },
         );
         means[j].err = 1.01 * gap;
-        assert_eq!(keep_by_bounded_threshold(&means, 1.0), None);
+        assert_eq!(bounded(&means, 1.0), None);
         // A tight bound decides every point, as the exact rule does.
         means[j].err = 0.5 * gap;
-        assert_eq!(keep_by_bounded_threshold(&means, 1.0).unwrap(), all_exact);
+        assert_eq!(bounded(&means, 1.0).unwrap(), all_exact);
     }
 
     #[test]

@@ -32,6 +32,8 @@ pub(super) struct Components {
     has_core: Vec<bool>,
     /// Per sorted point: its component (meaningful for cores only).
     comp: Vec<u32>,
+    /// Scratch of [`Self::largest`]: per root, its number of cells.
+    cells_of_root: Vec<u32>,
 }
 
 impl Components {
@@ -172,7 +174,9 @@ impl Components {
     /// The root of the component with the most cells (one of its cells), if any cell
     /// holds a core.
     fn largest(&mut self) -> Option<u32> {
-        let mut cells_of_root = vec![0u32; self.parent.len()];
+        let cells_of_root = &mut self.cells_of_root;
+        cells_of_root.clear();
+        cells_of_root.resize(self.parent.len(), 0);
         let mut best: Option<(u32, u32)> = None;
         for ci in 0..self.parent.len() {
             if !self.has_core[ci] {

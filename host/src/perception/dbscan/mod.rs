@@ -38,6 +38,12 @@ struct Work {
     components: Components,
     surely: Vec<bool>,
     near_removed: Vec<u32>,
+    /// Per component: its lowest original core index; the components by it; their labels.
+    first: Vec<u32>,
+    roots: Vec<(u32, usize)>,
+    label_of: Vec<i32>,
+    /// The last labelling, by original index.
+    labels: Vec<i32>,
 }
 
 impl Dbscan {
@@ -48,7 +54,7 @@ impl Dbscan {
         eps_m: f64,
         min_points: usize,
     ) -> Result<Vec<i32>, FilterError> {
-        self.run_bounded(points, eps_m, min_points, None)
+        Ok(self.run_bounded(points, eps_m, min_points, None)?.to_vec())
     }
 
     /// [`Self::run`], with the statistical filter's k-th distances deciding the core
@@ -59,7 +65,7 @@ impl Dbscan {
         eps_m: f64,
         min_points: usize,
         bounds: Option<&KthBounds<'_>>,
-    ) -> Result<Vec<i32>, FilterError> {
+    ) -> Result<&[i32], FilterError> {
         validate(min_points)?;
         let search = RadiusSearch::build(points, eps_m, "dbscan eps_m", &mut self.grid)?;
         Ok(self
@@ -77,7 +83,7 @@ impl Dbscan {
         alive: &[bool],
         min_points: usize,
         bounds: Option<&KthBounds<'_>>,
-    ) -> Result<Vec<i32>, FilterError> {
+    ) -> Result<&[i32], FilterError> {
         validate(min_points)?;
         Ok(self.work.labels(grid, search, alive, min_points, bounds))
     }
@@ -102,7 +108,7 @@ impl Work {
         alive: &[bool],
         min_points: usize,
         bounds: Option<&KthBounds<'_>>,
-    ) -> Vec<i32> {
+    ) -> &[i32] {
         match bounds {
             Some(b) => b.surely_at_least(
                 g,
@@ -142,24 +148,33 @@ impl Work {
         let (core, comp) = (&self.core, self.components.of_points());
 
         // Cluster numbers: components ordered by their lowest original core index.
-        let mut first = vec![u32::MAX; n];
+        let first = &mut self.first;
+        first.clear();
+        first.resize(n, u32::MAX);
         for s in 0..n {
             if core[s] {
                 let c = comp[s] as usize;
                 first[c] = first[c].min(g.orig[s]);
             }
         }
-        let mut roots: Vec<(u32, usize)> = (0..n)
-            .filter(|&c| first[c] != u32::MAX)
-            .map(|c| (first[c], c))
-            .collect();
+        let roots = &mut self.roots;
+        roots.clear();
+        roots.extend(
+            (0..n)
+                .filter(|&c| first[c] != u32::MAX)
+                .map(|c| (first[c], c)),
+        );
         roots.sort_unstable();
-        let mut label_of = vec![-1i32; n];
+        let label_of = &mut self.label_of;
+        label_of.clear();
+        label_of.resize(n, -1);
         for (l, &(_, c)) in roots.iter().enumerate() {
             label_of[c] = l as i32;
         }
 
-        let mut labels = vec![-1i32; n];
+        let labels = &mut self.labels;
+        labels.clear();
+        labels.resize(n, -1);
         for cell in &g.cells {
             for s in (cell.start as usize..cell.end as usize).filter(|&s| live(s)) {
                 let label = if core[s] {
@@ -409,7 +424,8 @@ mod tests {
         let search = RadiusSearch::build(&pts, 0.01, "eps", &mut grid).unwrap();
         let alive_sorted: Vec<bool> = grid.orig.iter().map(|&o| alive[o as usize]).collect();
         for m in [4, 8, 10] {
-            let all = Dbscan::default()
+            let mut db = Dbscan::default();
+            let all = db
                 .run_on_grid(&grid, &search, &alive_sorted, m, None)
                 .unwrap();
             let got: Vec<i32> = all

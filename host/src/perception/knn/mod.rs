@@ -94,13 +94,17 @@ pub(crate) fn knn_cell_size(points: &[Point3], k: usize, probe: &mut Grid) -> f6
     if n < 64 {
         return h0;
     }
-    let sample: Vec<Point3> = points.iter().step_by(STRIDE).copied().collect();
+    let mut sample = std::mem::take(&mut probe.sample);
+    sample.clear();
+    sample.extend(points.iter().step_by(STRIDE).copied());
     // Unbiased estimate of the full cloud's point-weighted occupancy sum(c^2)/n from the
     // subsample's counts: E[c_s (c_s - 1)] = p^2 c (c - 1) with p = 1/STRIDE.
-    let Ok(pairs) = probe.occupancy_pairs(&sample, h0) else {
+    let pairs = probe.occupancy_pairs(&sample, h0);
+    let p = sample.len() as f64 / n as f64;
+    probe.sample = sample;
+    let Ok(pairs) = pairs else {
         return h0;
     };
-    let p = sample.len() as f64 / n as f64;
     let w = 1.0 + pairs / (p * p * n as f64);
     let target = (k as f64 * KNN_OCCUPANCY).max(1.0);
     (h0 * (target / w).sqrt()).clamp(h0 / 16.0, h0 * 8.0)
