@@ -153,7 +153,7 @@ fn a_warm_denoise_pipeline_allocates_little_more_than_its_output() {
         let output = (out.points.len() * std::mem::size_of::<[f64; 3]>()) as u64;
         println!("pipeline ({n} points): {count} allocations, {bytes} bytes, output {output}");
         assert!(
-            bytes <= output + 4096 && count <= 4,
+            bytes <= output + 2048 && count <= 3,
             "{count} allocations of {bytes} bytes in a warm frame (output {output} bytes)"
         );
     }

@@ -8,11 +8,14 @@
 //! keep, and the output is in input order too (as Open3D's `farthest_point_down_sample`),
 //! so from the same downsampled cloud the output equals Open3D's point for point.
 //!
-//! A [`DenoisePipeline`] owns every buffer and spatial index, so that once warm a frame
-//! allocates only its output (at most `fps.points` points). Per-frame buffers of a few
-//! hundred kilobytes freed and allocated again made the allocator hand memory back to the
-//! system and fault it in again, up to a tenth of the pipeline's time. When the clustered cloud has no more points than `fps.points`, it
-//! is returned whole (Open3D would refuse to sample).
+//! A [`DenoisePipeline`] owns every per-frame buffer and spatial index, so that once warm
+//! a frame allocates its output (at most `fps.points` points) and a few small vectors
+//! (the radius search's row offsets, the cluster sizes). Per-frame buffers of a few
+//! hundred kilobytes, freed and allocated again, made the allocator hand memory back to
+//! the system and fault it in again: up to a tenth of the pipeline's time.
+//!
+//! When the clustered cloud has no more points than `fps.points`, it is returned whole
+//! (Open3D would refuse to sample).
 
 use std::time::{Duration, Instant};
 
@@ -526,6 +529,103 @@ mod tests {
             pts.push([r.next_f64(), r.next_f64() - 0.5, r.next_f64() * 0.5]);
         }
         pts
+    }
+
+    /// `n` points on the faces of a cube of half side `half` (metres) at (0.5, 0, 0.05),
+    /// 0.5 mm noise, and 100 outliers in the workspace.
+    fn cube_cloud(seed: u64, n: usize, half: f64) -> Vec<Point3> {
+        let mut r = crate::rng::Rng::seed_from_u64(seed);
+        let mut pts: Vec<Point3> = (0..n)
+            .map(|_| {
+                let f = r.below(6) as usize;
+                let (u, v) = (
+                    half * (2.0 * r.next_f64() - 1.0),
+                    half * (2.0 * r.next_f64() - 1.0),
+                );
+                let s = if f.is_multiple_of(2) { half } else { -half };
+                let p = match f / 2 {
+                    0 => [s, u, v],
+                    1 => [u, s, v],
+                    _ => [u, v, s],
+                };
+                [
+                    0.5 + p[0] + 0.0005 * r.normal(),
+                    p[1] + 0.0005 * r.normal(),
+                    0.05 + p[2] + 0.0005 * r.normal(),
+                ]
+            })
+            .collect();
+        pts.extend((0..100).map(|_| {
+            [
+                0.3 + 0.4 * r.next_f64(),
+                0.4 * r.next_f64() - 0.2,
+                0.3 * r.next_f64(),
+            ]
+        }));
+        pts
+    }
+
+    /// One pipeline fed frames of different sizes, on both radius-stage paths, with a
+    /// frame returned whole and a failing one in between, gives every frame exactly what
+    /// a fresh pipeline gives it: no reused buffer carries anything into the next frame.
+    #[test]
+    fn reused_buffers_never_leak_between_frames() {
+        let cfg = PerceptionConfig::default();
+        let dense = cube_cloud(5, 30_000, 0.02);
+        let sparse = cube_cloud(6, 12_000, 0.045);
+        let mut blob = crate::rng::Rng::seed_from_u64(7);
+        let small: Vec<Point3> = (0..300)
+            .map(|_| {
+                [
+                    0.5 + 0.004 * blob.normal(),
+                    0.004 * blob.normal(),
+                    0.05 + 0.004 * blob.normal(),
+                ]
+            })
+            .collect();
+        let outside = vec![[5.0, 0.0, 0.0]; 50];
+        let on_sor_grid = |p: &DenoisePipeline| {
+            let (h, cell) = (p.sor.grid().h, cell_size(cfg.ror.radius_m));
+            h <= cell && h >= SOR_GRID_MIN_CELL * cell
+        };
+        let mut reused = DenoisePipeline::new(&cfg).unwrap();
+        let frames = [
+            &dense, &sparse, &small, &outside, &sparse, &dense, &small, &dense,
+        ];
+        for (i, frame) in frames.iter().enumerate() {
+            let fresh = DenoisePipeline::new(&cfg).unwrap().run(frame, None);
+            let got = reused.run(frame, None);
+            match (&got, &fresh) {
+                (Ok(a), Ok(b)) => {
+                    assert_eq!(a.points, b.points, "frame {i}");
+                    assert_eq!(a.report.points_after, b.report.points_after, "frame {i}");
+                }
+                (Err(a), Err(b)) => assert_eq!(a, b, "frame {i}"),
+                _ => panic!(
+                    "frame {i}: {:?} against a fresh pipeline's {:?}",
+                    got.is_ok(),
+                    fresh.is_ok()
+                ),
+            }
+            if std::ptr::eq(*frame, &dense) {
+                assert!(
+                    on_sor_grid(&reused),
+                    "the dense cube runs on the statistical grid"
+                );
+                assert_eq!(got.unwrap().points.len(), 512);
+            } else if std::ptr::eq(*frame, &sparse) {
+                assert!(
+                    !on_sor_grid(&reused),
+                    "the sparse cube builds a radius grid"
+                );
+                assert_eq!(got.unwrap().points.len(), 512);
+            } else if std::ptr::eq(*frame, &small) {
+                let n = got.unwrap().points.len();
+                assert!(n > 0 && n < 512, "{n} points, returned whole");
+            } else {
+                assert_eq!(got.unwrap_err(), FilterError::Empty { stage: "crop" });
+            }
+        }
     }
 
     #[test]

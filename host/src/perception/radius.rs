@@ -67,7 +67,7 @@ impl RadiusSearch {
     pub fn for_grid(grid: &Grid, radius: f64, name: &'static str) -> Result<Self, FilterError> {
         check(radius, name)?;
         let cell_within = grid.h <= cell_size(radius);
-        let reach = (radius / grid.h * (1.0 + BOUND_MARGIN)).floor() as i64 + 1;
+        let reach = ((radius / grid.h * (1.0 + BOUND_MARGIN)).floor() as i64).saturating_add(1);
         // One allocation for the usual reaches (the capacity is only a hint).
         let side = usize::try_from(reach.saturating_mul(2).saturating_add(1)).unwrap_or(0);
         let mut rows = Vec::with_capacity(side.min(64).pow(2));

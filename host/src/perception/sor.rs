@@ -183,8 +183,9 @@ fn keep_by_threshold(avg: &[f64], std_ratio: f64, kept: &mut Vec<usize>) {
 }
 
 /// Open3D's decision from means known within their error bounds, into `kept` (cleared
-/// first); false, with `kept` to be discarded, if some point is not decided by them. Every inexact mean is known to be > 0, so the set `V` of points
-/// in the sums is the exact one. With `eᵢ` the bounds, the mean moves by at most
+/// first); false, with `kept` to be discarded, if some point is not decided by them.
+/// Every inexact mean is known to be > 0, so the set `V` of points in the sums is the
+/// exact one. With `eᵢ` the bounds, the mean moves by at most
 /// `dm = Σeᵢ / n`, the deviations `aᵢ − mean` (i in `V`) by `eᵢ + dm` each, so their
 /// Euclidean norm by at most `‖e‖ + √n·dm` and the standard deviation by that over
 /// `√(n − 1)`. Each side's threshold is n-term f64 sums: a relative `(4n + 16)·2⁻⁵³`
