@@ -13,17 +13,32 @@
 //! recomputed in f64 and, if more than k, selected exactly. The threshold comes from
 //! vectorised counts, starting from the previous query's k-th distance.
 
+// The sums' kernels: 256-bit when the build targets AVX2, else SSE2 (the x86-64
+// baseline; `glam`'s portable lanes elsewhere). The SSE kernels are compiled in every
+// build, so that the tests of an AVX2 build check the two against each other.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+mod avx;
 mod run;
+#[cfg_attr(
+    all(target_arch = "x86_64", target_feature = "avx2", not(test)),
+    allow(dead_code)
+)]
 mod sse;
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+use avx as kernels;
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+use sse as kernels;
 
 use super::Knn;
 use crate::perception::Point3;
 use crate::perception::grid::{Grid, dist2};
 pub(super) use run::RunBlock;
-use sse::WIDE;
 
 /// Lanes of the distance and count loops.
 const LANES: usize = 8;
+/// Values per step of the sums' kernels (four SSE or two AVX registers); the block (a
+/// run block's window, from its start) is padded to a multiple of it.
+const WIDE: usize = 16;
 /// Relative coordinates beyond this go to the f64 fallback (f32 squares would overflow).
 const MAX_REL: f64 = 1e15;
 /// Values per copy of the sums' gathers of spans longer than [`CELL_COPY`].
@@ -362,6 +377,39 @@ impl Block32 {
             }
         }
         cnt.iter().map(|&c| c as usize).sum()
+    }
+
+    /// Computes the f32 distances to `q` (relative) from the block's start (a run block's
+    /// window), keeps their square roots, and counts the distances at most each of `ts`.
+    #[inline(always)]
+    pub fn pass_counts<const N: usize>(&mut self, q: [f32; 3], ts: [f32; N]) -> [usize; N] {
+        kernels::pass_counts(self, q, ts)
+    }
+
+    /// Number of [`Self::pass_counts`]'s distances at most `t`.
+    #[inline(always)]
+    pub fn count4(&self, t: f32) -> usize {
+        kernels::count4(self, t)
+    }
+
+    /// Number of [`Self::pass_counts`]'s distances equal to `v`.
+    #[inline(always)]
+    pub fn count_equal(&self, v: f32) -> usize {
+        kernels::count_equal(self, v)
+    }
+
+    /// Largest of [`Self::pass_counts`]'s distances at most `t` (0 if none).
+    #[inline(always)]
+    pub fn max_at_most(&self, t: f32) -> f32 {
+        kernels::max_at_most(self, t)
+    }
+
+    /// Sum of the f32 square roots of [`Self::pass_counts`]'s distances at most `t`, and
+    /// the largest of those distances (0 if none); the kernels' docs give the order of
+    /// the additions, which the error analysis of the sums covers.
+    #[inline(always)]
+    pub fn root_sum_max(&self, t: f32) -> (f64, f32) {
+        kernels::root_sum_max(self, t)
     }
 
     /// Number of the last pass's distances at most `t`.

@@ -26,8 +26,10 @@
 //! the k smallest of values each within `e` of the exact ones changes their sum by at most
 //! `k·e`, with `e` taken at the largest distance involved (the k-th f32 distance plus `e`
 //! bounds the exact k-th one). The summed roots carry `2u` relative error from the f32
-//! additions of four roots per lane, and `(k + 24)·2⁻⁵³` from the f64 accumulation, the
-//! lane total and at most `SURPLUS` subtractions (relative to the sum before them).
+//! additions of four roots per lane (the SSE kernels; two roots, `u`, in the AVX2 ones),
+//! and `(k + 24)·2⁻⁵³` from the f64 accumulation (only the at most `k + SURPLUS` non-zero
+//! terms round), the lane total (3 additions, 7 with AVX2's eight lanes) and at most
+//! `SURPLUS` subtractions (relative to the sum before them): `k + 23` roundings at most.
 
 use super::block32::Block32;
 use super::{BOUND_MARGIN, Knn, block_bounds, guarantee2};

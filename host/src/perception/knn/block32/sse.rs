@@ -11,111 +11,109 @@
 
 use glam::{DVec4, Vec4};
 
-use super::Block32;
+use super::{Block32, WIDE};
 
 /// Lanes of one SSE register of f32.
 const SSE: usize = 4;
-/// Values per step (four registers); the block (a run block's window, from its start) is
-/// padded to a multiple of it.
-pub(super) const WIDE: usize = 16;
 
-impl Block32 {
-    /// Like [`Self::pass`] (explicit SSE lanes), counting the distances at most each of
-    /// the thresholds `ts`, and keeping the distances' square roots for
-    /// [`Self::root_sum_max`].
-    #[inline]
-    pub fn pass_counts<const N: usize>(&mut self, q: [f32; 3], ts: [f32; N]) -> [usize; N] {
-        let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
-        let ts = ts.map(Vec4::splat);
-        let mut cs = [Counts::zero(); N];
-        // From the window's start; `d` has the window's length.
-        let s = self.start;
-        let pts = self.x[s..]
-            .chunks_exact(WIDE)
-            .zip(self.y[s..].chunks_exact(WIDE))
-            .zip(self.z[s..].chunks_exact(WIDE));
-        let out = self
-            .d
-            .chunks_exact_mut(WIDE)
-            .zip(self.roots.chunks_exact_mut(WIDE));
-        for (((xs, ys), zs), (ds, rs)) in pts.zip(out) {
-            let d: [Vec4; 4] = std::array::from_fn(|j| {
-                let r = j * SSE..(j + 1) * SSE;
-                let dx = Vec4::from_slice(&xs[r.clone()]) - qx;
-                let dy = Vec4::from_slice(&ys[r.clone()]) - qy;
-                let dz = Vec4::from_slice(&zs[r]) - qz;
-                // The scalar evaluation order, so the error analysis of the f32 path holds.
-                dx * dx + dy * dy + dz * dz
-            });
-            for (j, v) in d.iter().enumerate() {
-                v.write_to_slice(&mut ds[j * SSE..(j + 1) * SSE]);
-                // The roots here, where the square-root unit is otherwise idle, rather
-                // than in the sum's pass (which they bounded).
-                v.sqrt().write_to_slice(&mut rs[j * SSE..(j + 1) * SSE]);
-            }
-            for (c, &t) in cs.iter_mut().zip(&ts) {
-                c.add_at_most(d, t);
-            }
+/// Like [`Block32::pass`] (explicit SSE lanes), counting the distances at most each of
+/// the thresholds `ts`, and keeping the distances' square roots for
+/// [`root_sum_max`].
+#[inline]
+pub(super) fn pass_counts<const N: usize>(
+    b: &mut Block32,
+    q: [f32; 3],
+    ts: [f32; N],
+) -> [usize; N] {
+    let (qx, qy, qz) = (Vec4::splat(q[0]), Vec4::splat(q[1]), Vec4::splat(q[2]));
+    let ts = ts.map(Vec4::splat);
+    let mut cs = [Counts::zero(); N];
+    // From the window's start; `d` has the window's length.
+    let s = b.start;
+    let pts = b.x[s..]
+        .chunks_exact(WIDE)
+        .zip(b.y[s..].chunks_exact(WIDE))
+        .zip(b.z[s..].chunks_exact(WIDE));
+    let out =
+        b.d.chunks_exact_mut(WIDE)
+            .zip(b.roots.chunks_exact_mut(WIDE));
+    for (((xs, ys), zs), (ds, rs)) in pts.zip(out) {
+        let d: [Vec4; 4] = std::array::from_fn(|j| {
+            let r = j * SSE..(j + 1) * SSE;
+            let dx = Vec4::from_slice(&xs[r.clone()]) - qx;
+            let dy = Vec4::from_slice(&ys[r.clone()]) - qy;
+            let dz = Vec4::from_slice(&zs[r]) - qz;
+            // The scalar evaluation order, so the error analysis of the f32 path holds.
+            dx * dx + dy * dy + dz * dz
+        });
+        for (j, v) in d.iter().enumerate() {
+            v.write_to_slice(&mut ds[j * SSE..(j + 1) * SSE]);
+            // The roots here, where the square-root unit is otherwise idle, rather
+            // than in the sum's pass (which they bounded).
+            v.sqrt().write_to_slice(&mut rs[j * SSE..(j + 1) * SSE]);
         }
-        cs.map(Counts::total)
+        for (c, &t) in cs.iter_mut().zip(&ts) {
+            c.add_at_most(d, t);
+        }
     }
+    cs.map(Counts::total)
+}
 
-    /// Number of the last pass's distances at most `t`.
-    #[inline]
-    pub fn count4(&self, t: f32) -> usize {
-        let t = Vec4::splat(t);
-        let mut c = Counts::zero();
-        for ds in self.d.chunks_exact(WIDE) {
-            c.add_at_most(load4(ds), t);
-        }
-        c.total()
+/// Number of the last pass's distances at most `t`.
+#[inline]
+pub(super) fn count4(b: &Block32, t: f32) -> usize {
+    let t = Vec4::splat(t);
+    let mut c = Counts::zero();
+    for ds in b.d.chunks_exact(WIDE) {
+        c.add_at_most(load4(ds), t);
     }
+    c.total()
+}
 
-    /// Number of the last pass's distances equal to `v`.
-    #[inline]
-    pub fn count_equal(&self, v: f32) -> usize {
-        let v = Vec4::splat(v);
-        let mut c = Counts::zero();
-        for ds in self.d.chunks_exact(WIDE) {
-            c.add_equal(load4(ds), v);
-        }
-        c.total()
+/// Number of the last pass's distances equal to `v`.
+#[inline]
+pub(super) fn count_equal(b: &Block32, v: f32) -> usize {
+    let v = Vec4::splat(v);
+    let mut c = Counts::zero();
+    for ds in b.d.chunks_exact(WIDE) {
+        c.add_equal(load4(ds), v);
     }
+    c.total()
+}
 
-    /// Largest of the last pass's distances at most `t` (0 if none).
-    #[inline]
-    pub fn max_at_most(&self, t: f32) -> f32 {
-        let t = Vec4::splat(t);
-        let mut top = [Vec4::ZERO; 4];
-        for ds in self.d.chunks_exact(WIDE) {
-            for (tp, d) in top.iter_mut().zip(load4(ds)) {
-                *tp = tp.max(Vec4::select(d.cmple(t), d, Vec4::ZERO));
-            }
+/// Largest of the last pass's distances at most `t` (0 if none).
+#[inline]
+pub(super) fn max_at_most(b: &Block32, t: f32) -> f32 {
+    let t = Vec4::splat(t);
+    let mut top = [Vec4::ZERO; 4];
+    for ds in b.d.chunks_exact(WIDE) {
+        for (tp, d) in top.iter_mut().zip(load4(ds)) {
+            *tp = tp.max(Vec4::select(d.cmple(t), d, Vec4::ZERO));
         }
-        top[0].max(top[1]).max(top[2].max(top[3])).max_element()
     }
+    top[0].max(top[1]).max(top[2].max(top[3])).max_element()
+}
 
-    /// Sum of the f32 square roots of the distances at most `t` of the last
-    /// [`Self::pass_counts`] (which keeps the roots; [`Self::pass`] does not), and the
-    /// largest of those distances (0 if none). Each lane adds four roots in f32 (two
-    /// roundings deep: relative error at most `2u` of the sum), then accumulates in f64
-    /// (the caller bounds that part too).
-    #[inline]
-    pub fn root_sum_max(&self, t: f32) -> (f64, f32) {
-        let t = Vec4::splat(t);
-        let mut acc = DVec4::ZERO;
-        let mut top = Vec4::ZERO;
-        for (ds, rs) in self.d.chunks_exact(WIDE).zip(self.roots.chunks_exact(WIDE)) {
-            let d = load4(ds);
-            let m = d.map(|d| d.cmple(t));
-            let kept = |x: [Vec4; 4], j: usize| Vec4::select(m[j], x[j], Vec4::ZERO);
-            top = top.max(kept(d, 0).max(kept(d, 1)).max(kept(d, 2).max(kept(d, 3))));
-            let r = load4(rs);
-            let s = (kept(r, 0) + kept(r, 1)) + (kept(r, 2) + kept(r, 3));
-            acc += s.as_dvec4();
-        }
-        (acc.element_sum(), top.max_element())
+/// Sum of the f32 square roots of the distances at most `t` of the last
+/// [`pass_counts`] (which keeps the roots; [`Block32::pass`] does not), and the
+/// largest of those distances (0 if none). Each lane adds four roots in f32 (two
+/// roundings deep: relative error at most `2u` of the sum), then accumulates in f64
+/// (the caller bounds that part too).
+#[inline]
+pub(super) fn root_sum_max(b: &Block32, t: f32) -> (f64, f32) {
+    let t = Vec4::splat(t);
+    let mut acc = DVec4::ZERO;
+    let mut top = Vec4::ZERO;
+    for (ds, rs) in b.d.chunks_exact(WIDE).zip(b.roots.chunks_exact(WIDE)) {
+        let d = load4(ds);
+        let m = d.map(|d| d.cmple(t));
+        let kept = |x: [Vec4; 4], j: usize| Vec4::select(m[j], x[j], Vec4::ZERO);
+        top = top.max(kept(d, 0).max(kept(d, 1)).max(kept(d, 2).max(kept(d, 3))));
+        let r = load4(rs);
+        let s = (kept(r, 0) + kept(r, 1)) + (kept(r, 2) + kept(r, 3));
+        acc += s.as_dvec4();
     }
+    (acc.element_sum(), top.max_element())
 }
 
 /// Four SSE registers from a chunk of `WIDE` values.
@@ -239,9 +237,9 @@ mod tests {
         b.d.resize(n, 0.0);
         b.roots.resize(n, 0.0);
         let q = [0.001f32, -0.002, 0.0005];
-        b.pass_counts(q, [1e-5, 4e-5]);
+        pass_counts(&mut b, q, [1e-5, 4e-5]);
         for t in [0.0f32, 2e-5, 6e-5, f32::MAX] {
-            let (sum, top) = b.root_sum_max(t);
+            let (sum, top) = root_sum_max(&b, t);
             let kept = |i: usize| if b.d[i] <= t { b.d[i] } else { 0.0 };
             let mut acc = [0.0f64; SSE];
             for c in (0..n).step_by(WIDE) {
