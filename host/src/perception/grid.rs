@@ -479,21 +479,41 @@ fn radix_sort_wide(keys: &[u64], bits: u32, perm: &mut Vec<u32>, scratch: &mut R
 
 /// Axis-aligned bounds of a cloud; errors on the first non-finite coordinate.
 pub(crate) fn bounds(points: &[Point3]) -> Result<(Point3, Point3), FilterError> {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    // One pass without branches (plain compare-selects, and `v · 0`, which is 0 for a
-    // finite coordinate and NaN otherwise, summed into a flag); the rare non-finite case
-    // is located afterwards.
-    let mut flag = [0.0f64; 3];
-    for p in points {
-        for a in 0..3 {
-            let v = p[a];
-            lo[a] = if v < lo[a] { v } else { lo[a] };
-            hi[a] = if v > hi[a] { v } else { hi[a] };
-            flag[a] += v * 0.0;
+    // Four points (twelve coordinates) a step, as three four-lane accumulators each of
+    // the minimum, the maximum and a flag: lane `j` of accumulator `m` holds axis
+    // `(4m + j) % 3`. Plain compare-selects, and `v · 0`, which is 0 for a finite
+    // coordinate and NaN otherwise, summed into the flag; the rare non-finite case is
+    // located afterwards. (Over `[x, y, z]` points directly, the compiler packed the three
+    // axes into vector lanes with a blend per value, twice as slow on AVX2 builds.)
+    const STEP: usize = 12;
+    let flat = points.as_flattened();
+    let (steps, rest) = flat.as_chunks::<STEP>();
+    let mut lo = [f64::INFINITY; STEP];
+    let mut hi = [f64::NEG_INFINITY; STEP];
+    let mut flag = [0.0f64; STEP];
+    for c in steps {
+        for i in 0..STEP {
+            let v = c[i];
+            lo[i] = if v < lo[i] { v } else { lo[i] };
+            hi[i] = if v > hi[i] { v } else { hi[i] };
+            flag[i] += v * 0.0;
         }
     }
-    if flag.iter().any(|f| *f != 0.0) {
+    let (mut lo3, mut hi3, mut flag3) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3], [0.0; 3]);
+    let lanes = lo
+        .iter()
+        .zip(&hi)
+        .zip(&flag)
+        .map(|((&l, &h), &f)| (l, h, f));
+    let tail = rest.iter().map(|&v| (v, v, v * 0.0));
+    for (i, (l, h, f)) in lanes.chain(tail).enumerate() {
+        // The step's lanes and the remaining points' coordinates both cycle x, y, z.
+        let a = i % 3;
+        lo3[a] = if l < lo3[a] { l } else { lo3[a] };
+        hi3[a] = if h > hi3[a] { h } else { hi3[a] };
+        flag3[a] += f;
+    }
+    if flag3.iter().any(|f| *f != 0.0) {
         let index = points
             .iter()
             .position(|p| !p.iter().all(|v| v.is_finite()))
@@ -503,7 +523,7 @@ pub(crate) fn bounds(points: &[Point3]) -> Result<(Point3, Point3), FilterError>
     if points.is_empty() {
         return Ok(([0.0; 3], [0.0; 3]));
     }
-    Ok((lo, hi))
+    Ok((lo3, hi3))
 }
 
 /// Squared distance with the summation order nanoflann (Open3D's k-d tree) uses:
@@ -603,6 +623,48 @@ mod tests {
         assert!(g.build(&[[0.0; 3]], f64::NAN).is_err());
         g.build(&[], 0.1).unwrap();
         assert_eq!(g.len(), 0);
+    }
+
+    /// The lane-wise bounds against a plain fold, on clouds of every length modulo the
+    /// four-point step, and the first non-finite coordinate found on any axis.
+    #[test]
+    fn bounds_are_the_plain_minima_and_maxima_per_axis() {
+        let mut r = crate::rng::Rng::seed_from_u64(21);
+        for n in 0..40 {
+            let pts: Vec<Point3> = (0..n)
+                .map(|_| std::array::from_fn(|a| (r.next_f64() - 0.5) * (a + 1) as f64))
+                .collect();
+            let (lo, hi) = bounds(&pts).unwrap();
+            if n == 0 {
+                assert_eq!((lo, hi), ([0.0; 3], [0.0; 3]));
+                continue;
+            }
+            for a in 0..3 {
+                let axis = || pts.iter().map(|p| p[a]);
+                assert_eq!(
+                    lo[a],
+                    axis().fold(f64::INFINITY, f64::min),
+                    "n {n} axis {a}"
+                );
+                assert_eq!(
+                    hi[a],
+                    axis().fold(f64::NEG_INFINITY, f64::max),
+                    "n {n} axis {a}"
+                );
+            }
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let (i, a) = (r.below(n as u64) as usize, r.below(3) as usize);
+                let mut p = pts.clone();
+                p[i][a] = bad;
+                if i + 1 < n {
+                    p[n - 1][(a + 1) % 3] = f64::NAN;
+                }
+                assert!(
+                    matches!(bounds(&p), Err(FilterError::NonFinitePoint { index }) if index == i),
+                    "n {n}: point {i} axis {a} = {bad}"
+                );
+            }
+        }
     }
 
     #[test]
