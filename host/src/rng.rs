@@ -23,6 +23,10 @@ fn splitmix64(state: &mut u64) -> u64 {
 
 impl Rng {
     /// A generator whose whole output sequence is determined by `seed`.
+    // Not inlined: inlined, the four seeding steps were computed in one vector register
+    // on AVX2 builds, and the state then stayed a vector across the caller's loop, packed
+    // and unpacked around every draw (the pipeline's downsample 0.06 -> 0.10 ms).
+    #[inline(never)]
     pub fn seed_from_u64(seed: u64) -> Self {
         let mut sm = seed;
         let s = [
