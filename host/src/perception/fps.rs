@@ -62,10 +62,80 @@ const EMPTY_LEAVES: LeafBoxes = Boxes {
 };
 
 /// Lowers the current squared distances `md` of one leaf after picking `q` and returns the
-/// largest of them. Written without index tracking, so that it vectorises: the position of
-/// the maximum is only looked for in the one leaf that wins.
+/// largest of them, in explicit AVX registers of four f64: left to LLVM, the loop below
+/// used two-lane registers even on AVX2 builds. The same operations in the same order as
+/// the portable loop (`vminpd(d, m)` is `d < m ? d : m`, `vmaxpd(a, m)` is `a > m ? a : m`),
+/// so bit for bit the same distances and maximum.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 #[inline(always)]
 fn lower_leaf(
+    x: &[f64; LEAF],
+    y: &[f64; LEAF],
+    z: &[f64; LEAF],
+    md: &mut [f64; LEAF],
+    q: Point3,
+) -> f64 {
+    use safe_arch::{
+        add_m256d, load_unaligned_m256d, max_m256d, min_m256d, mul_m256d, set_splat_m256d,
+        store_unaligned_m256d, sub_m256d,
+    };
+    const W: usize = 4;
+    let (qx, qy, qz) = (
+        set_splat_m256d(q[0]),
+        set_splat_m256d(q[1]),
+        set_splat_m256d(q[2]),
+    );
+    // Two accumulators: one running maximum would be a serial chain.
+    let mut acc = [set_splat_m256d(f64::NEG_INFINITY); 2];
+    let (xs, ys, zs) = (
+        x.as_chunks::<W>().0,
+        y.as_chunks::<W>().0,
+        z.as_chunks::<W>().0,
+    );
+    let (mds, _) = md.as_chunks_mut::<W>();
+    for (i, m_out) in mds.iter_mut().enumerate() {
+        let dx = sub_m256d(load_unaligned_m256d(&xs[i]), qx);
+        let dy = sub_m256d(load_unaligned_m256d(&ys[i]), qy);
+        let dz = sub_m256d(load_unaligned_m256d(&zs[i]), qz);
+        // Exactly dist2's order (no fused multiply-add), as Open3D.
+        let d = add_m256d(
+            add_m256d(mul_m256d(dx, dx), mul_m256d(dy, dy)),
+            mul_m256d(dz, dz),
+        );
+        let m = min_m256d(d, load_unaligned_m256d(m_out));
+        store_unaligned_m256d(m_out, m);
+        acc[i % 2] = max_m256d(acc[i % 2], m);
+    }
+    let lanes: [[f64; W]; 2] = acc.map(Into::into);
+    let mut all = [0.0; 2 * W];
+    all[..W].copy_from_slice(&lanes[0]);
+    all[W..].copy_from_slice(&lanes[1]);
+    max_halving(&all)
+}
+
+/// [`lower_leaf_portable`], on builds without AVX2.
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+#[inline(always)]
+fn lower_leaf(
+    x: &[f64; LEAF],
+    y: &[f64; LEAF],
+    z: &[f64; LEAF],
+    md: &mut [f64; LEAF],
+    q: Point3,
+) -> f64 {
+    lower_leaf_portable(x, y, z, md, q)
+}
+
+/// Lowers the current squared distances `md` of one leaf after picking `q` and returns the
+/// largest of them. Written without index tracking, so that it vectorises: the position of
+/// the maximum is only looked for in the one leaf that wins. (Compiled in every build, so
+/// that the tests of an AVX2 build compare the two leaf updates.)
+#[cfg_attr(
+    all(target_arch = "x86_64", target_feature = "avx2", not(test)),
+    allow(dead_code)
+)]
+#[inline(always)]
+fn lower_leaf_portable(
     x: &[f64; LEAF],
     y: &[f64; LEAF],
     z: &[f64; LEAF],
@@ -487,6 +557,31 @@ mod tests {
         f.sample_ordered(&pts, Some(&[0, 0, 1]), 300, 17, &mut got)
             .unwrap();
         assert_eq!(got, want);
+    }
+
+    /// The leaf update of this build (AVX2 or portable) gives the portable loop's
+    /// distances and maximum bit for bit, padding (-inf) included.
+    #[test]
+    fn leaf_update_is_the_portable_loop_bit_for_bit() {
+        let mut r = crate::rng::Rng::seed_from_u64(31);
+        for case in 0..100 {
+            let coords = |r: &mut crate::rng::Rng| -> [f64; LEAF] {
+                std::array::from_fn(|_| r.next_f64() * 0.1 - 0.05)
+            };
+            let (x, y, z) = (coords(&mut r), coords(&mut r), coords(&mut r));
+            let mut md: [f64; LEAF] = std::array::from_fn(|_| r.next_f64() * 0.004);
+            let pad = case % LEAF;
+            md[LEAF - pad..].fill(f64::NEG_INFINITY);
+            if case % 5 == 0 {
+                md[case % LEAF] = f64::INFINITY; // never lowered yet
+            }
+            let q = [0.0, 1.0, 2.0].map(|_| r.next_f64() * 0.1 - 0.05);
+            let mut want = md;
+            let best = lower_leaf(&x, &y, &z, &mut md, q);
+            let want_best = lower_leaf_portable(&x, &y, &z, &mut want, q);
+            assert_eq!(best.to_bits(), want_best.to_bits(), "case {case}");
+            assert_eq!(md.map(f64::to_bits), want.map(f64::to_bits), "case {case}");
+        }
     }
 
     #[test]
