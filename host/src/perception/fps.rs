@@ -63,9 +63,10 @@ const EMPTY_LEAVES: LeafBoxes = Boxes {
 
 /// Lowers the current squared distances `md` of one leaf after picking `q` and returns the
 /// largest of them, in explicit AVX registers of four f64: left to LLVM, the loop below
-/// used two-lane registers even on AVX2 builds. The same operations in the same order as
-/// the portable loop (`vminpd(d, m)` is `d < m ? d : m`, `vmaxpd(a, m)` is `a > m ? a : m`),
-/// so bit for bit the same distances and maximum.
+/// used two-lane registers even on AVX2 builds. Each distance is the portable loop's,
+/// in the same order (`vminpd(d, m)` is `d < m ? d : m`); the maximum is reduced over
+/// eight lanes instead of four, which cannot change it (the values are never NaN or
+/// −0), so the distances and the maximum are bit for bit the portable loop's.
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 #[inline(always)]
 fn lower_leaf(

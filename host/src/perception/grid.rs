@@ -513,6 +513,18 @@ pub(crate) fn bounds(points: &[Point3]) -> Result<(Point3, Point3), FilterError>
         hi3[a] = if h > hi3[a] { h } else { hi3[a] };
         flag3[a] += f;
     }
+    for a in 0..3 {
+        // The plain loop keeps the first of equal extremes in point order, the lanes in
+        // lane order: they differ only between −0 and +0, so a zero bound is taken from
+        // the first zero coordinate in point order (rare; a scan then).
+        for b in [&mut lo3[a], &mut hi3[a]] {
+            if *b == 0.0
+                && let Some(z) = points.iter().map(|p| p[a]).find(|&v| v == 0.0)
+            {
+                *b = z;
+            }
+        }
+    }
     if flag3.iter().any(|f| *f != 0.0) {
         let index = points
             .iter()
@@ -625,11 +637,33 @@ mod tests {
         assert_eq!(g.len(), 0);
     }
 
-    /// The lane-wise bounds against a plain fold, on clouds of every length modulo the
-    /// four-point step, and the first non-finite coordinate found on any axis.
+    /// The bounds of the plain per-axis loop (strict compares in point order), as bits.
+    fn plain(pts: &[Point3]) -> ([u64; 3], [u64; 3]) {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in pts {
+            for a in 0..3 {
+                lo[a] = if p[a] < lo[a] { p[a] } else { lo[a] };
+                hi[a] = if p[a] > hi[a] { p[a] } else { hi[a] };
+            }
+        }
+        (lo.map(f64::to_bits), hi.map(f64::to_bits))
+    }
+
+    /// The lane-wise bounds against the plain loop, bit for bit (signed zeros included),
+    /// on clouds of every length modulo the four-point step, and the first non-finite
+    /// coordinate found on any axis.
     #[test]
     fn bounds_are_the_plain_minima_and_maxima_per_axis() {
         let mut r = crate::rng::Rng::seed_from_u64(21);
+        // −0 before +0 in point order, but after it in lane order (points 1 and 4), on x's
+        // minimum and, mirrored, y's maximum.
+        let mut zeros: Vec<Point3> = (0..8).map(|i| [1.0 + i as f64, -1.0, 0.5]).collect();
+        (zeros[1][0], zeros[4][0]) = (-0.0, 0.0);
+        (zeros[2][1], zeros[4][1]) = (-0.0, 0.0);
+        let (lo, hi) = bounds(&zeros).unwrap();
+        assert_eq!((lo.map(f64::to_bits), hi.map(f64::to_bits)), plain(&zeros));
+        assert!(lo[0].is_sign_negative() && hi[1].is_sign_negative());
         for n in 0..40 {
             let pts: Vec<Point3> = (0..n)
                 .map(|_| std::array::from_fn(|a| (r.next_f64() - 0.5) * (a + 1) as f64))
@@ -639,19 +673,11 @@ mod tests {
                 assert_eq!((lo, hi), ([0.0; 3], [0.0; 3]));
                 continue;
             }
-            for a in 0..3 {
-                let axis = || pts.iter().map(|p| p[a]);
-                assert_eq!(
-                    lo[a],
-                    axis().fold(f64::INFINITY, f64::min),
-                    "n {n} axis {a}"
-                );
-                assert_eq!(
-                    hi[a],
-                    axis().fold(f64::NEG_INFINITY, f64::max),
-                    "n {n} axis {a}"
-                );
-            }
+            assert_eq!(
+                (lo.map(f64::to_bits), hi.map(f64::to_bits)),
+                plain(&pts),
+                "n {n}"
+            );
             for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
                 let (i, a) = (r.below(n as u64) as usize, r.below(3) as usize);
                 let mut p = pts.clone();

@@ -4,10 +4,12 @@
 //! The cells are gathered as f32 coordinates relative to the centre of the query's cell
 //! (the sums copy theirs from one f32 set relative to the grid's centre, see
 //! [`Relative32`], and on small grids read each cell's block as a window of its run's
-//! block, see [`RunBlock`]; structure of arrays, padded to whole lanes), so the distance pass is a
-//! plain 8-lane loop that LLVM vectorises with the SSE2 baseline (the sums' kernels, in
-//! [`sse`], use explicit lanes). The f32 squared distances differ from the f64 ones
-//! (nanoflann's, see [`dist2`]) by at most `ε` ([`eps_bound`] has the proof). With `t` any threshold that at least k f32 distances
+//! block, see [`RunBlock`]; structure of arrays, padded to whole lanes), so the distance
+//! pass is a plain 8-lane loop that LLVM vectorises for the build's target (the sums'
+//! kernels use explicit lanes: 256-bit ones in `avx` on AVX2 builds, else SSE2 ones in
+//! [`sse`]). The f32 squared distances differ from the f64 ones (nanoflann's, see
+//! [`dist2`]) by at most `ε` ([`eps_bound`] has the proof). With `t` any threshold that
+//! at least k f32 distances
 //! reach, the k-th exact distance is at most `t + ε`, so every point among the exact k
 //! nearest has an f32 distance at most `t + 2ε`: only those (usually exactly k) are
 //! recomputed in f64 and, if more than k, selected exactly. The threshold comes from

@@ -261,6 +261,49 @@ mod tests {
         assert_eq!(count_equal(&b, v), b.d.iter().filter(|&&d| d == v).count());
     }
 
+    /// Counts, equal counts and maxima over hand-set distances with NaN, ±inf, −1 and
+    /// exact ties, against the SSE kernels and the scalar predicates (NaN passes no
+    /// comparison).
+    #[test]
+    fn avx_counts_treat_nan_inf_and_ties_like_sse() {
+        let mut a = block(13, 2 * WIDE);
+        let vals = [
+            1.0,
+            2.0,
+            3.0,
+            4.0,
+            2.5,
+            2.5,
+            9.0,
+            f32::INFINITY,
+            f32::NAN,
+            0.0,
+            -1.0,
+            2.6,
+            2.5,
+            f32::NEG_INFINITY,
+            f32::MAX,
+            2.5,
+        ];
+        for (i, d) in a.d.iter_mut().enumerate() {
+            *d = vals[(i * 7) % vals.len()];
+        }
+        let s = a.clone();
+        for t in [2.5f32, -1.0, 0.0, f32::MAX, f32::INFINITY, f32::NAN] {
+            let want = a.d.iter().filter(|&&d| d <= t).count();
+            assert_eq!(count4(&a, t), want, "t {t}");
+            assert_eq!(sse::count4(&s, t), want, "t {t}");
+            let want_eq = a.d.iter().filter(|&&d| d == t).count();
+            assert_eq!(count_equal(&a, t), want_eq, "t {t}");
+            assert_eq!(sse::count_equal(&s, t), want_eq, "t {t}");
+            let top = max_at_most(&a, t);
+            assert_eq!(top.to_bits(), sse::max_at_most(&s, t).to_bits(), "t {t}");
+        }
+        // Nine of the sixteen values (four of them the tie 2.5), each placed twice.
+        assert_eq!(count4(&a, 2.5), 18);
+        assert_eq!(count_equal(&a, 2.5), 8);
+    }
+
     /// The AVX kernels give the SSE kernels' distances, roots, counts and maxima bit for
     /// bit, and their sums within the rounding of the different grouping, on blocks of
     /// many sizes (one to nine steps, partial last steps) and windows.
