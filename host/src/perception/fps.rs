@@ -114,18 +114,9 @@ fn lower_leaf(
     max_halving(&all)
 }
 
-/// [`lower_leaf_portable`], on builds without AVX2.
+// Builds without AVX2 update leaves with the portable loop.
 #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
-#[inline(always)]
-fn lower_leaf(
-    x: &[f64; LEAF],
-    y: &[f64; LEAF],
-    z: &[f64; LEAF],
-    md: &mut [f64; LEAF],
-    q: Point3,
-) -> f64 {
-    lower_leaf_portable(x, y, z, md, q)
-}
+use self::lower_leaf_portable as lower_leaf;
 
 /// Lowers the current squared distances `md` of one leaf after picking `q` and returns the
 /// largest of them. Written without index tracking, so that it vectorises: the position of
