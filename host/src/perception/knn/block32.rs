@@ -9,11 +9,11 @@
 //! kernels use explicit lanes: 256-bit ones in `avx` on AVX2 builds, else SSE2 ones in
 //! [`sse`]). The f32 squared distances differ from the f64 ones (nanoflann's, see
 //! [`dist2`]) by at most `ε` ([`eps_bound`] has the proof). With `t` any threshold that
-//! at least k f32 distances
-//! reach, the k-th exact distance is at most `t + ε`, so every point among the exact k
-//! nearest has an f32 distance at most `t + 2ε`: only those (usually exactly k) are
-//! recomputed in f64 and, if more than k, selected exactly. The threshold comes from
-//! vectorised counts, starting from the previous query's k-th distance.
+//! at least k f32 distances reach, the k-th exact distance is at most `t + ε`, so every
+//! point among the exact k nearest has an f32 distance at most `t + 2ε`: only those
+//! (usually exactly k) are recomputed in f64 and, if more than k, selected exactly. The
+//! threshold comes from vectorised counts, starting from the previous query's k-th
+//! distance.
 
 // The sums' kernels: 256-bit when the build targets AVX2, else SSE2 (the x86-64
 // baseline; `glam`'s portable lanes elsewhere). The SSE kernels are compiled in every
