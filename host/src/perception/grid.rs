@@ -21,8 +21,11 @@ const MAX_CELLS_PER_AXIS: f64 = (1u64 << 20) as f64;
 /// Largest digit width of the radix sort.
 const RADIX_BITS: u32 = 11;
 /// Largest digit width of the radix sort of packed keys (see [`radix_sort`]).
-const PACKED_RADIX_BITS: u32 = 8;
+const PACKED_RADIX_BITS: u32 = 9;
 const PACKED_BUCKETS: usize = 1 << PACKED_RADIX_BITS;
+/// Parts of the packed radix sort's array counted and scattered side by side (see
+/// [`radix_sort_packed`]).
+const SCATTER_PARTS: usize = 4;
 const EMPTY_ROW: u64 = u64::MAX;
 /// Row without an x index (its cells are too sparse along x for one).
 const NO_X_INDEX: u32 = u32::MAX;
@@ -92,9 +95,13 @@ impl Grid {
         // consecutive points of a cell are close, which helps the kNN search's guesses),
         // then a stable radix sort of the point indices by them.
         let (origin, inv_h, dims) = (self.origin, self.inv_h, self.dims);
+        let quarter_limit = dims.map(|d| (4 * d - 1) as f64);
         self.keys.clear();
-        self.keys
-            .extend(points.iter().map(|p| cell_key(origin, inv_h, dims, *p)));
+        self.keys.extend(
+            points
+                .iter()
+                .map(|p| cell_key(origin, inv_h, dims, quarter_limit, *p)),
+        );
         let bits = self.cell_bits() + SUB_BITS;
         radix_sort(&self.keys, bits.max(1), &mut self.perm, &mut self.radix);
         self.cut_cells(points);
@@ -189,22 +196,15 @@ impl Grid {
         self.orig.clear();
         self.orig.extend_from_slice(&self.perm);
         self.cells.clear();
-        let mut prev = u64::MAX;
-        for (s, &i) in self.perm.iter().enumerate() {
-            let key = self.keys[i as usize] >> SUB_BITS;
-            if key != prev {
-                if let Some(last) = self.cells.last_mut() {
-                    last.end = s as u32;
-                }
-                let x = key % nx as u64;
-                let yz = key / nx as u64;
-                self.cells.push(Cell {
-                    c: [x as i64, (yz % ny as u64) as i64, (yz / ny as u64) as i64],
-                    start: s as u32,
-                    end: s as u32,
-                });
-                prev = key;
-            }
+        // The sorted keys are read in order from the packed sort's pairs when it ran (a
+        // look-up through `perm` per point otherwise).
+        match self.radix.sorted_packed() {
+            Some(pairs) => cut_runs(&mut self.cells, pairs.iter().map(|&pk| pk >> 32), [nx, ny]),
+            None => cut_runs(
+                &mut self.cells,
+                self.perm.iter().map(|&i| self.keys[i as usize]),
+                [nx, ny],
+            ),
         }
         if let Some(last) = self.cells.last_mut() {
             last.end = n as u32;
@@ -357,29 +357,103 @@ impl Grid {
     }
 }
 
+/// Appends to `cells` one cell per run of equal cell numbers in `sorted_keys` (cell keys
+/// with their sub-cell bits, ascending); the last cell's end is left to the caller.
+fn cut_runs(cells: &mut Vec<Cell>, sorted_keys: impl Iterator<Item = u64>, [nx, ny]: [i64; 2]) {
+    let mut prev = u64::MAX;
+    for (s, key) in sorted_keys.enumerate() {
+        let key = key >> SUB_BITS;
+        if key != prev {
+            if let Some(last) = cells.last_mut() {
+                last.end = s as u32;
+            }
+            cells.push(Cell {
+                c: unflatten(key, nx, ny),
+                start: s as u32,
+                end: s as u32,
+            });
+            prev = key;
+        }
+    }
+}
+
+/// The cell coordinates of dense cell number `key` (x fastest, `nx` by `ny` per layer);
+/// in 32-bit divisions when everything fits (several times faster than 64-bit ones).
+#[inline]
+fn unflatten(key: u64, nx: i64, ny: i64) -> [i64; 3] {
+    if let (Ok(k), Ok(nx32), Ok(ny32)) = (u32::try_from(key), u32::try_from(nx), u32::try_from(ny))
+    {
+        let yz = k / nx32;
+        return [
+            i64::from(k - yz * nx32),
+            i64::from(yz % ny32),
+            i64::from(yz / ny32),
+        ];
+    }
+    let (nx, ny) = (nx as u64, ny as u64);
+    let yz = key / nx;
+    [(key % nx) as i64, (yz % ny) as i64, (yz / ny) as i64]
+}
+
 /// The dense cell number of point `p` (cells of `1 / inv_h` metres from `origin`, `dims`
 /// per axis, x fastest), refined by the Morton index (6 bits) of its 4×4×4 sub-cell.
-/// Scaling by 4 is exact, so the cell agrees with [`Grid::cell_of`].
+/// Scaling by 4 is exact, so the cell agrees with [`Grid::cell_of`]. `quarter_limit` is
+/// `4 · dims − 1` per axis, the last quarter cell.
+///
+/// The quarter-cell index is clamped and floored in f64 and read from the mantissa of
+/// `v + 2⁵²`, which the compiler vectorises: `as i64` saturates and checks every value
+/// (and AVX2 has no f64 → i64 conversion), which made this loop a quarter of a grid build.
+/// The offset from the minimum corner is never negative, so floor is truncation, as in
+/// [`Grid::cell_of`].
 #[inline]
-fn cell_key(origin: [f64; 3], inv_h: f64, dims: [i64; 3], p: Point3) -> u64 {
-    let mut c = [0i64; 3];
+fn cell_key(
+    origin: [f64; 3],
+    inv_h: f64,
+    dims: [i64; 3],
+    quarter_limit: [f64; 3],
+    p: Point3,
+) -> u64 {
+    let mut c = [0u64; 3];
     let mut sub = 0u64;
     for a in 0..3 {
-        let f = (((p[a] - origin[a]) * inv_h) * 4.0) as i64;
-        let f = f.clamp(0, 4 * dims[a] - 1);
+        let v = ((p[a] - origin[a]) * inv_h) * 4.0;
+        // Compare-selects (plain min/max instructions); a NaN (a zero offset times an
+        // infinite `inv_h`) becomes 0, as `as i64` makes it in `cell_of`.
+        let v = if v > 0.0 { v } else { 0.0 };
+        let v = if v < quarter_limit[a] {
+            v
+        } else {
+            quarter_limit[a]
+        };
+        let f = floor_small(v);
         c[a] = f >> 2;
-        let s = (f & 3) as u64;
+        let s = f & 3;
         // bits: x0 y0 z0 x1 y1 z1 (Morton order within the cell)
         sub |= ((s & 1) << a) | ((s >> 1) << (a + 3));
     }
-    let cell = ((c[2] * dims[1] + c[1]) * dims[0] + c[0]) as u64;
+    let cell = (c[2] * dims[1] as u64 + c[1]) * dims[0] as u64 + c[0];
     (cell << SUB_BITS) | sub
+}
+
+/// 2⁵²: `v + 2⁵²` holds `v ∈ [0, 2⁵²)` rounded to an integer in its low mantissa bits
+/// (a conversion without the saturation checks of `as`).
+pub(crate) const ROUND_MAGIC: f64 = 4_503_599_627_370_496.0;
+
+/// `⌊v⌋` for `v ∈ [0, 2⁵¹)`, without a conversion instruction: rounded to the nearest
+/// integer through [`ROUND_MAGIC`] (exact in that range), one less when that rounded up.
+#[inline(always)]
+fn floor_small(v: f64) -> u64 {
+    let r = (v + ROUND_MAGIC) - ROUND_MAGIC;
+    let r = if r > v { r - 1.0 } else { r };
+    (r + ROUND_MAGIC).to_bits() & ((1u64 << 52) - 1)
 }
 
 /// Scratch buffers of [`radix_sort`], kept between calls so that a rebuild allocates
 /// nothing once warm.
 #[derive(Debug, Default, Clone)]
 pub(crate) struct RadixScratch {
+    /// Whether the last sort was the packed one (then `pairs` holds its sorted pairs).
+    packed: bool,
     pairs: Vec<u64>,
     pairs_tmp: Vec<u64>,
     perm_tmp: Vec<u32>,
@@ -391,13 +465,23 @@ pub(crate) struct RadixScratch {
 ///
 /// Keys of at most 32 bits (every FPS sort and the grids of ordinary clouds) travel packed
 /// with their index (`key << 32 | index`), so that every pass reads its input
-/// sequentially, in 8-bit digits whose tables have a fixed size (no bounds checks). Wider
+/// sequentially, in digits of at most 9 bits whose tables have a fixed size (no bounds
+/// checks). Wider
 /// keys sort the index permutation in digits of at most 11 bits (2048 buckets fit in L1).
 pub(crate) fn radix_sort(keys: &[u64], bits: u32, perm: &mut Vec<u32>, scratch: &mut RadixScratch) {
-    if bits <= 32 && keys.len() <= u32::MAX as usize {
+    scratch.packed = bits <= 32 && keys.len() <= u32::MAX as usize;
+    if scratch.packed {
         radix_sort_packed(keys, bits, perm, scratch);
     } else {
         radix_sort_wide(keys, bits, perm, scratch);
+    }
+}
+
+impl RadixScratch {
+    /// The sorted `(key << 32) | index` pairs of the last sort, if it was the packed one
+    /// (keys cut to their sorted bits).
+    pub(crate) fn sorted_packed(&self) -> Option<&[u64]> {
+        self.packed.then_some(self.pairs.as_slice())
     }
 }
 
@@ -414,28 +498,50 @@ fn radix_sort_packed(keys: &[u64], bits: u32, perm: &mut Vec<u32>, scratch: &mut
     for pass in 0..passes {
         let shift = 32 + pass * width;
         let digit = |pk: u64| ((pk >> shift) & mask) as usize % PACKED_BUCKETS;
-        // Counted in four tables: consecutive keys often share a digit, and one table
-        // would chain every increment on the previous one.
-        let mut hist = [[0u32; PACKED_BUCKETS]; 4];
-        let quads = pairs.chunks_exact(4);
-        for &pk in quads.remainder() {
-            hist[0][digit(pk)] += 1;
-        }
-        for q in quads {
-            for (h, &pk) in hist.iter_mut().zip(q) {
+        // The array is cut into SCATTER_PARTS parts, each counted in its own table and
+        // scattered through its own write positions, interleaved: one stream would chain
+        // every write position on the previous one of its digit (a store and a reload a
+        // key: consecutive keys often share a digit). Part `q`'s keys of a digit go after
+        // those of the parts before it, so the sort stays stable.
+        let part = pairs.len().div_ceil(SCATTER_PARTS);
+        let mut hist = [[0u32; PACKED_BUCKETS]; SCATTER_PARTS];
+        for (h, chunk) in hist.iter_mut().zip(pairs.chunks(part.max(1))) {
+            for &pk in chunk {
                 h[digit(pk)] += 1;
             }
         }
-        let mut next = [0u32; PACKED_BUCKETS];
+        let mut next = [[0u32; PACKED_BUCKETS]; SCATTER_PARTS];
         let mut sum = 0u32;
-        for (d, at) in next.iter_mut().enumerate() {
-            *at = sum;
-            sum += hist[0][d] + hist[1][d] + hist[2][d] + hist[3][d];
+        for d in 0..PACKED_BUCKETS {
+            for q in 0..SCATTER_PARTS {
+                next[q][d] = sum;
+                sum += hist[q][d];
+            }
         }
-        for &pk in pairs.iter() {
-            let d = digit(pk);
-            tmp[next[d] as usize] = pk;
-            next[d] += 1;
+        let (head, rest) = pairs.split_at(part.min(pairs.len()));
+        let (p1, rest) = rest.split_at(part.min(rest.len()));
+        let (p2, p3) = rest.split_at(part.min(rest.len()));
+        // Parts 0-2 are whole, part 3 may be shorter: its tail runs alone.
+        let [n0, n1, n2, n3] = &mut next;
+        for (i, &a) in head.iter().enumerate() {
+            let da = digit(a);
+            tmp[n0[da] as usize] = a;
+            n0[da] += 1;
+            if let Some(&b) = p1.get(i) {
+                let db = digit(b);
+                tmp[n1[db] as usize] = b;
+                n1[db] += 1;
+            }
+            if let Some(&c) = p2.get(i) {
+                let dc = digit(c);
+                tmp[n2[dc] as usize] = c;
+                n2[dc] += 1;
+            }
+            if let Some(&e) = p3.get(i) {
+                let de = digit(e);
+                tmp[n3[de] as usize] = e;
+                n3[de] += 1;
+            }
         }
         std::mem::swap(pairs, tmp);
     }
@@ -703,6 +809,58 @@ mod tests {
         assert_eq!(g.len(), 3);
     }
 
+    /// `floor_small` is `floor` on integers, halves and their neighbours, and the
+    /// sorted cells agree with `cell_of` for points on and next to cell boundaries.
+    #[test]
+    fn keys_floor_exactly_on_cell_boundaries() {
+        for i in [
+            0.0f64,
+            1.0,
+            2.0,
+            3.0,
+            17.0,
+            1023.0,
+            4_194_303.0,
+            2f64.powi(40),
+        ] {
+            for v in [
+                i,
+                i + 0.5,
+                i.next_up(),
+                i.next_down(),
+                (i + 1.0).next_down(),
+            ] {
+                if v >= 0.0 {
+                    assert_eq!(floor_small(v), v.floor() as u64, "{v:e}");
+                }
+            }
+        }
+        let h = 0.1;
+        let mut pts = Vec::new();
+        for i in 0..12 {
+            let x = f64::from(i) * h;
+            for v in [x, x.next_up(), x.next_down(), x + 0.25 * h, x + 0.75 * h] {
+                pts.push([v, 0.37 * v, 0.5 - 0.2 * v]);
+            }
+        }
+        pts.push([0.0, 0.0, 0.0]);
+        let mut g = Grid::default();
+        g.build(&pts, h).unwrap();
+        for cell in &g.cells {
+            for s in cell.start as usize..cell.end as usize {
+                assert_eq!(g.cell_of(g.point(s)), cell.c, "point {:?}", g.point(s));
+            }
+        }
+        // A flat cloud with a zero extent along z (every z offset is 0).
+        let flat: Vec<Point3> = (0..50).map(|i| [f64::from(i) * 0.013, 0.2, 1.0]).collect();
+        g.build(&flat, 0.05).unwrap();
+        for cell in &g.cells {
+            for s in cell.start as usize..cell.end as usize {
+                assert_eq!(g.cell_of(g.point(s)), cell.c);
+            }
+        }
+    }
+
     #[test]
     fn radix_sort_is_a_stable_sort_by_the_low_bits() {
         let mut r = crate::rng::Rng::seed_from_u64(5);
@@ -711,6 +869,12 @@ mod tests {
         // Packed (<= 32 bits, one to three passes) and wide keys; the high bits above
         // `bits` must be ignored, and small key ranges give many ties.
         for (bits, range_bits, n) in [
+            (9, 9, 0),
+            (9, 3, 1),
+            (9, 3, 2),
+            (12, 5, 3),
+            (20, 4, 5),
+            (27, 27, 4099),
             (1, 1, 50),
             (7, 3, 300),
             (21, 21, 5000),

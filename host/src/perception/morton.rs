@@ -3,11 +3,7 @@
 //! order; every result is independent of it.
 
 use super::Point3;
-use super::grid::{RadixScratch, radix_sort};
-
-/// 2⁵²: adding it to a value in `[0, 2³¹)` leaves that value rounded to an integer in the
-/// low mantissa bits, a conversion without the saturation checks of `as`.
-const ROUND_MAGIC: f64 = 4_503_599_627_370_496.0;
+use super::grid::{ROUND_MAGIC, RadixScratch, radix_sort};
 
 /// Bit `i` of `v` (at most 10 bits) moved to bit `3 i`: the Morton interleave of one
 /// axis, in shifts and masks (which vectorise, unlike a table).

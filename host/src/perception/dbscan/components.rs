@@ -34,11 +34,49 @@ pub(super) struct Components {
     comp: Vec<u32>,
     /// Scratch of [`Self::largest`]: per root, its number of cells.
     cells_of_root: Vec<u32>,
+    /// Scratch of [`Self::link_adjacent_dense`]: per cell of the padded grid, the index
+    /// of the occupied cell there, or the number of cells (a sentinel) where empty.
+    dense: Vec<u32>,
 }
+
+/// The 13 neighbours ahead of a cell in grid order ((z, y, x), x fastest): each
+/// adjacent pair of cells once.
+const AHEAD: [[i64; 3]; 13] = [
+    [1, 0, 0],
+    [-1, 1, 0],
+    [0, 1, 0],
+    [1, 1, 0],
+    [-1, -1, 1],
+    [0, -1, 1],
+    [1, -1, 1],
+    [-1, 0, 1],
+    [0, 0, 1],
+    [1, 0, 1],
+    [-1, 1, 1],
+    [0, 1, 1],
+    [1, 1, 1],
+];
+
+/// Largest padded grid [`Components::link_adjacent_dense`] indexes, per occupied cell.
+const DENSE_PER_CELL: usize = 16;
 
 impl Components {
     /// Finds the components of the cores (`core[sorted]`) of `g`.
     pub fn find(&mut self, g: &Grid, core: &[bool], search: &RadiusSearch) {
+        self.find_with(g, core, search, true);
+    }
+
+    /// [`Self::find`]; the adjacent cells are linked through the dense index when
+    /// `allow_dense` and the grid is small enough, else row by row. Returns whether the
+    /// dense index was used. (The components are the same either way, and so are their
+    /// identifiers: a root is always the lowest cell index of its component.)
+    fn find_with(
+        &mut self,
+        g: &Grid,
+        core: &[bool],
+        search: &RadiusSearch,
+        allow_dense: bool,
+    ) -> bool {
         let n = g.len();
         self.comp.clear();
         self.comp.resize(n, u32::MAX);
@@ -57,7 +95,7 @@ impl Components {
             for s in (0..n).filter(|&s| core[s]) {
                 self.comp[s] = root(&mut self.parent, s as u32);
             }
-            return;
+            return false;
         }
         self.parent.extend(0..g.cells.len() as u32);
         self.has_core.clear();
@@ -66,7 +104,10 @@ impl Components {
                 .iter()
                 .map(|c| core[c.start as usize..c.end as usize].contains(&true)),
         );
-        self.link_adjacent(g, core, search);
+        let dense = allow_dense && self.link_adjacent_dense(g, core, search);
+        if !dense {
+            self.link_adjacent(g, core, search);
+        }
         self.link_farther(g, core, search);
         for (ci, cell) in g.cells.iter().enumerate() {
             if self.has_core[ci] {
@@ -74,6 +115,7 @@ impl Components {
                 self.comp[cell.start as usize..cell.end as usize].fill(r);
             }
         }
+        dense
     }
 
     /// Per sorted point, an identifier of its component (cores only), below `g.len()`.
@@ -83,17 +125,89 @@ impl Components {
 
     /// Joins cells `a` and `b` if both hold cores, are not one component yet and a core
     /// pair between them is linked.
+    #[inline(always)]
     fn try_link(&mut self, g: &Grid, core: &[bool], search: &RadiusSearch, a: usize, b: usize) {
-        if !(self.has_core[a] && self.has_core[b]) {
+        // Most pairs already share a parent (the cells are pointed straight at their
+        // roots by `link_roots`): decided here, inline, without root walks.
+        if self.has_core[a] && self.has_core[b] && self.parent[a] != self.parent[b] {
+            self.link_roots(g, core, search, a, b);
+        }
+    }
+
+    /// [`Self::try_link`] for two core cells (which need not have different parents any
+    /// more), out of line.
+    #[inline(never)]
+    fn link_roots(&mut self, g: &Grid, core: &[bool], search: &RadiusSearch, a: usize, b: usize) {
+        let parent = &mut self.parent;
+        let (pa, pb) = (parent[a], parent[b]);
+        let (ra, rb) = (root(parent, pa), root(parent, pb));
+        let r = if ra != rb && cells_linked(g, core, search, a, b) {
+            join(parent, ra, rb)
+        } else if ra == rb {
+            ra
+        } else {
+            parent[a] = ra;
+            parent[b] = rb;
             return;
+        };
+        parent[a] = r;
+        parent[b] = r;
+    }
+
+    /// Every cell with its adjacent cells ahead of it, through a dense index of the grid
+    /// padded by one cell on every side (so that no neighbour falls outside): 13 loads a
+    /// cell instead of row look-ups and walks whose varying lengths mispredict. Returns
+    /// false, doing nothing, when the padded grid has more than [`DENSE_PER_CELL`]
+    /// entries per occupied cell.
+    fn link_adjacent_dense(&mut self, g: &Grid, core: &[bool], search: &RadiusSearch) -> bool {
+        let cells = &g.cells;
+        let [px, py, pz] = g.dims.map(|d| d.saturating_add(2));
+        let total = px
+            .checked_mul(py)
+            .and_then(|v| v.checked_mul(pz))
+            .and_then(|v| usize::try_from(v).ok());
+        let Some(total) = total.filter(|&t| t <= DENSE_PER_CELL * cells.len().max(64)) else {
+            return false;
+        };
+        let index = |c: [i64; 3]| (((c[2] + 1) * py + c[1] + 1) * px + c[0] + 1) as usize;
+        let offsets = AHEAD.map(|[dx, dy, dz]| (dz * py + dy) * px + dx);
+        // Empty places hold a sentinel cell past the last, without cores, so that the
+        // tests below need no branch per neighbour (an occupied neighbour is about as
+        // likely as an empty one on a surface: that branch mispredicted about every
+        // other time).
+        let empty = cells.len() as u32;
+        let mut dense = std::mem::take(&mut self.dense);
+        dense.clear();
+        dense.resize(total, empty);
+        for (i, cell) in cells.iter().enumerate() {
+            dense[index(cell.c)] = i as u32;
         }
-        let (ra, rb) = (
-            root(&mut self.parent, a as u32),
-            root(&mut self.parent, b as u32),
-        );
-        if ra != rb && cells_linked(g, core, search, a, b) {
-            join(&mut self.parent, ra, rb);
+        self.has_core.push(false);
+        self.parent.push(empty);
+        for a in 0..cells.len() {
+            if !self.has_core[a] {
+                continue;
+            }
+            let at = index(cells[a].c) as i64;
+            let pa = self.parent[a];
+            // The neighbours that may need a link, compacted without branches: most
+            // share `a`'s parent already, and usually none is left.
+            let mut todo = [0u32; AHEAD.len()];
+            let mut count = 0;
+            for off in offsets {
+                let b = dense[(at + off) as usize];
+                todo[count] = b;
+                let bi = b as usize;
+                count += usize::from(self.has_core[bi] & (self.parent[bi] != pa));
+            }
+            for &b in &todo[..count] {
+                self.link_roots(g, core, search, a, b as usize);
+            }
         }
+        self.has_core.pop();
+        self.parent.pop();
+        self.dense = dense;
+        true
     }
 
     /// Every cell with its adjacent cells ahead of it, row by row.
@@ -237,15 +351,118 @@ fn root(parent: &mut [u32], mut x: u32) -> u32 {
     x
 }
 
-/// Joins two roots: the larger index goes under the smaller (deterministic).
-fn join(parent: &mut [u32], ra: u32, rb: u32) {
+/// Joins two roots: the larger index goes under the smaller (deterministic), which is
+/// the joined root.
+fn join(parent: &mut [u32], ra: u32, rb: u32) -> u32 {
     let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
     parent[hi as usize] = lo;
+    lo
 }
 
 fn union(parent: &mut [u32], a: u32, b: u32) {
     let (ra, rb) = (root(parent, a), root(parent, b));
     if ra != rb {
         join(parent, ra, rb);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::perception::Point3;
+
+    /// Core flags by brute force, per sorted point of `g`.
+    fn cores(g: &Grid, r: f64, min_points: usize) -> Vec<bool> {
+        (0..g.len())
+            .map(|s| {
+                let p = g.point(s);
+                (0..g.len())
+                    .filter(|&t| dist2(p, g.point(t)) < r * r)
+                    .count()
+                    >= min_points
+            })
+            .collect()
+    }
+
+    /// The dense index and the row walk link the same adjacent cells: the same
+    /// components with the same identifiers, on a noisy shell with stray points and on
+    /// clumps linked only across an empty cell, for several densities.
+    #[test]
+    fn dense_index_and_row_walk_give_the_same_components() {
+        let mut r = crate::rng::Rng::seed_from_u64(17);
+        let r_eps = 0.01;
+        let h = r_eps / 3f64.sqrt();
+        let mut clouds: Vec<Vec<Point3>> = Vec::new();
+        for (n, noise) in [(3000, 0.001), (800, 0.003), (200, 0.0)] {
+            let mut pts: Vec<Point3> = (0..n)
+                .map(|_| {
+                    let v = [r.normal(), r.normal(), r.normal()];
+                    let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                    let rad = 0.03 + r.normal() * noise;
+                    v.map(|c| c / len * rad)
+                })
+                .collect();
+            pts.extend((0..n / 20).map(|_| [0.0; 3].map(|_| r.next_f64() * 0.08 - 0.04)));
+            clouds.push(pts);
+        }
+        let mut clumps = Vec::new();
+        for (x, y, m) in [
+            (0.95, 0.3, 12),
+            (0.95 + 0.9 * 3f64.sqrt(), 0.3, 12),
+            (0.95, 6.0, 40),
+        ] {
+            for i in 0..m {
+                let f = i as f64 * 1e-5;
+                clumps.push([x * h + f, y * h + 0.5 * f, 0.3 * h + f]);
+            }
+        }
+        clouds.push(clumps);
+        let mut joined = 0;
+        for (ci, pts) in clouds.iter().enumerate() {
+            let mut g = Grid::default();
+            let search = RadiusSearch::build(pts, r_eps, "eps", &mut g).unwrap();
+            assert!(search.cell_within);
+            for min_points in [1, 4, 10] {
+                let core = cores(&g, r_eps, min_points);
+                let (mut dense, mut rows) = (Components::default(), Components::default());
+                assert!(
+                    dense.find_with(&g, &core, &search, true),
+                    "cloud {ci}: the dense index is used"
+                );
+                assert!(!rows.find_with(&g, &core, &search, false));
+                assert_eq!(
+                    dense.of_points(),
+                    rows.of_points(),
+                    "cloud {ci}, min_points {min_points}"
+                );
+                // The adjacent links alone (before the farther sweep repairs some).
+                let adjacent =
+                    |c: &mut Components, use_dense: bool| -> Vec<u32> {
+                        c.parent.clear();
+                        c.parent.extend(0..g.cells.len() as u32);
+                        c.has_core.clear();
+                        c.has_core.extend(g.cells.iter().map(|cell| {
+                            core[cell.start as usize..cell.end as usize].contains(&true)
+                        }));
+                        if use_dense {
+                            assert!(c.link_adjacent_dense(&g, &core, &search));
+                        } else {
+                            c.link_adjacent(&g, &core, &search);
+                        }
+                        (0..g.cells.len() as u32)
+                            .map(|i| root(&mut c.parent, i))
+                            .collect()
+                    };
+                let by_dense = adjacent(&mut dense, true);
+                let by_rows = adjacent(&mut rows, false);
+                assert_eq!(by_dense, by_rows, "adjacent links, cloud {ci}");
+                joined += by_rows
+                    .iter()
+                    .enumerate()
+                    .filter(|&(i, &r)| r != i as u32)
+                    .count();
+            }
+        }
+        assert!(joined > 1000, "the clouds join many cells ({joined})");
     }
 }
