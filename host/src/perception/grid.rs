@@ -1,16 +1,18 @@
 //! Uniform grid over a point cloud: the spatial index behind SOR, ROR, DBSCAN and the
 //! contact map.
 //!
-//! Points (metres, any frame) are bucketed into cubic cells of side `h` metres, anchored at the
-//! cloud's minimum corner. The points are stored again, sorted by cell in (z, y, x) order with
-//! x fastest and, inside a cell, along a Morton curve of 4×4×4 sub-cells (ties by original
-//! index), as structure-of-arrays coordinates so that distance loops vectorise. Because x is fastest, the cells `x0..=x1` of one (y, z) row
-//! are one contiguous slice of the sorted points: a neighbourhood of `(2r+1)^3` cells is
-//! `(2r+1)^2` slices, found by one hash lookup each.
+//! Points (metres, any frame) are bucketed into cubic cells of side `h` metres, anchored at
+//! the cloud's minimum corner. The points are stored again, sorted by cell in (z, y, x)
+//! order with x fastest and, inside a cell, along a Morton curve of 4×4×4 sub-cells (ties
+//! by original index; grids for radius searches keep the input order inside a cell), as
+//! structure-of-arrays coordinates so that distance loops vectorise. Because x is fastest,
+//! the cells `x0..=x1` of one (y, z) row are one contiguous slice of the sorted points: a
+//! neighbourhood of `(2r+1)^3` cells is `(2r+1)^2` slices, found by one hash lookup each.
 //!
-//! Building is a stable LSD radix sort on the dense cell number (no comparisons), about
-//! 5 ns a point. Nothing here decides a filter's result: every filter computes exact distances
-//! and only uses the grid to skip points that are provably too far.
+//! Building is a stable LSD radix sort on the dense cell number (no comparisons): about
+//! 19 ns a point for 8192 points with sub-cells, all of it included (bounds, keys, sort,
+//! gathers, rows). Nothing here decides a filter's result: every filter computes exact
+//! distances and only uses the grid to skip points that are provably too far.
 
 use super::Point3;
 use super::error::FilterError;
@@ -54,7 +56,8 @@ pub(crate) struct Grid {
     pub xs: Vec<f64>,
     pub ys: Vec<f64>,
     pub zs: Vec<f64>,
-    /// The same sorted points as triples, for scalar loops.
+    /// The same sorted points as triples, for scalar loops (kNN grids; empty on grids
+    /// built for radius searches).
     pub pts: Vec<Point3>,
     /// Original index of each sorted point.
     pub orig: Vec<u32>,
@@ -85,26 +88,39 @@ fn row_hash(key: u64) -> u64 {
 }
 
 impl Grid {
-    /// Rebuilds the grid over `points` with cells of (at least) `h` metres.
+    /// Rebuilds the grid over `points` with cells of (at least) `h` metres, the points
+    /// of a cell along a Morton curve of 4×4×4 sub-cells (so that consecutive points of a
+    /// cell are close, which helps the kNN search's guesses), with the sorted triples
+    /// `pts`.
     ///
     /// Errors on a non-finite point or a non-positive / non-finite `h`.
     pub fn build(&mut self, points: &[Point3], h: f64) -> Result<(), FilterError> {
-        self.set_frame(points, h)?;
+        self.build_as(points, h, SUB_BITS)
+    }
 
-        // Dense cell numbers, refined by the Morton index of a 4×4×4 sub-cell (so that
-        // consecutive points of a cell are close, which helps the kNN search's guesses),
-        // then a stable radix sort of the point indices by them.
+    /// [`Self::build`] for radius searches, which read the coordinate arrays only and
+    /// take a cell's points in any order: the points of a cell keep their input order
+    /// (six key bits fewer: a radix pass fewer on most clouds) and `pts` stays empty.
+    pub fn build_for_radius(&mut self, points: &[Point3], h: f64) -> Result<(), FilterError> {
+        self.build_as(points, h, 0)
+    }
+
+    /// The build, with `sub_bits` bits of sub-cell order (0 or [`SUB_BITS`]).
+    fn build_as(&mut self, points: &[Point3], h: f64, sub_bits: u32) -> Result<(), FilterError> {
+        self.set_frame(points, h)?;
+        // Dense cell numbers, refined by the sub-cell index, then a stable radix sort of
+        // the point indices by them.
         let (origin, inv_h, dims) = (self.origin, self.inv_h, self.dims);
         let quarter_limit = dims.map(|d| (4 * d - 1) as f64);
         self.keys.clear();
         self.keys.extend(
             points
                 .iter()
-                .map(|p| cell_key(origin, inv_h, dims, quarter_limit, *p)),
+                .map(|p| cell_key(origin, inv_h, dims, quarter_limit, *p) >> (SUB_BITS - sub_bits)),
         );
-        let bits = self.cell_bits() + SUB_BITS;
+        let bits = self.cell_bits() + sub_bits;
         radix_sort(&self.keys, bits.max(1), &mut self.perm, &mut self.radix);
-        self.cut_cells(points);
+        self.cut_cells(points, sub_bits);
         self.build_rows();
         Ok(())
     }
@@ -178,31 +194,45 @@ impl Grid {
         Ok(())
     }
 
-    /// Gathers the sorted coordinates (in `perm` order) and cuts the cells.
-    fn cut_cells(&mut self, points: &[Point3]) {
+    /// Gathers the sorted coordinates (in `perm` order) and cuts the cells; the triples
+    /// too with sub-cell order (the kNN grid's).
+    fn cut_cells(&mut self, points: &[Point3], sub_bits: u32) {
         let n = points.len();
         let [nx, ny, _] = self.dims;
         // Each array filled by one extend: a push per value would store five lengths per
         // point (the compiler cannot keep them in registers across the stores).
         self.pts.clear();
-        self.pts
-            .extend(self.perm.iter().map(|&i| points[i as usize]));
         self.xs.clear();
-        self.xs.extend(self.pts.iter().map(|p| p[0]));
         self.ys.clear();
-        self.ys.extend(self.pts.iter().map(|p| p[1]));
         self.zs.clear();
-        self.zs.extend(self.pts.iter().map(|p| p[2]));
+        if sub_bits > 0 {
+            self.pts
+                .extend(self.perm.iter().map(|&i| points[i as usize]));
+            self.xs.extend(self.pts.iter().map(|p| p[0]));
+            self.ys.extend(self.pts.iter().map(|p| p[1]));
+            self.zs.extend(self.pts.iter().map(|p| p[2]));
+        } else {
+            for (a, v) in [&mut self.xs, &mut self.ys, &mut self.zs]
+                .into_iter()
+                .enumerate()
+            {
+                v.extend(self.perm.iter().map(|&i| points[i as usize][a]));
+            }
+        }
         self.orig.clear();
         self.orig.extend_from_slice(&self.perm);
         self.cells.clear();
         // The sorted keys are read in order from the packed sort's pairs when it ran (a
         // look-up through `perm` per point otherwise).
         match self.radix.sorted_packed() {
-            Some(pairs) => cut_runs(&mut self.cells, pairs.iter().map(|&pk| pk >> 32), [nx, ny]),
+            Some(pairs) => cut_runs(
+                &mut self.cells,
+                pairs.iter().map(|&pk| pk >> (32 + sub_bits)),
+                [nx, ny],
+            ),
             None => cut_runs(
                 &mut self.cells,
-                self.perm.iter().map(|&i| self.keys[i as usize]),
+                self.perm.iter().map(|&i| self.keys[i as usize] >> sub_bits),
                 [nx, ny],
             ),
         }
@@ -357,12 +387,11 @@ impl Grid {
     }
 }
 
-/// Appends to `cells` one cell per run of equal cell numbers in `sorted_keys` (cell keys
-/// with their sub-cell bits, ascending); the last cell's end is left to the caller.
+/// Appends to `cells` one cell per run of equal cell numbers in `sorted_keys`
+/// (ascending); the last cell's end is left to the caller.
 fn cut_runs(cells: &mut Vec<Cell>, sorted_keys: impl Iterator<Item = u64>, [nx, ny]: [i64; 2]) {
     let mut prev = u64::MAX;
     for (s, key) in sorted_keys.enumerate() {
-        let key = key >> SUB_BITS;
         if key != prev {
             if let Some(last) = cells.last_mut() {
                 last.end = s as u32;
@@ -708,6 +737,19 @@ mod tests {
         for w in g.cells.windows(2) {
             let k = |c: [i64; 3]| (c[2], c[1], c[0]);
             assert!(k(w[0].c) < k(w[1].c));
+        }
+        // The radius grid: the same cells, each one's points in input order, no triples.
+        let mut r = Grid::default();
+        r.build_for_radius(&pts, 0.07).unwrap();
+        assert!(r.pts.is_empty());
+        assert_eq!(r.cells.len(), g.cells.len());
+        for (rc, gc) in r.cells.iter().zip(&g.cells) {
+            assert_eq!((rc.c, rc.start, rc.end), (gc.c, gc.start, gc.end));
+            let orig = &r.orig[rc.start as usize..rc.end as usize];
+            assert!(orig.windows(2).all(|w| w[0] < w[1]), "input order in a cell");
+            for (s, &o) in (rc.start as usize..).zip(orig) {
+                assert_eq!(r.point(s), pts[o as usize]);
+            }
         }
     }
 

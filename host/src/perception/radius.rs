@@ -56,7 +56,7 @@ impl RadiusSearch {
         grid: &mut Grid,
     ) -> Result<Self, FilterError> {
         check(radius, name)?;
-        grid.build(points, cell_size(radius))?;
+        grid.build_for_radius(points, cell_size(radius))?;
         Self::for_grid(grid, radius, name)
     }
 
