@@ -131,25 +131,25 @@ impl Grid {
     /// grid is left empty.
     pub fn occupancy_pairs(&mut self, points: &[Point3], h: f64) -> Result<f64, FilterError> {
         self.set_frame(points, h)?;
-        let [nx, ny, _] = self.dims;
+        let (origin, inv_h, dims) = (self.origin, self.inv_h, self.dims);
+        let quarter_limit = dims.map(|d| (4 * d - 1) as f64);
         self.keys.clear();
-        for p in points {
-            let c = self.cell_of(*p);
-            self.keys.push(((c[2] * ny + c[1]) * nx + c[0]) as u64);
-        }
+        self.keys.extend(
+            points
+                .iter()
+                .map(|p| cell_key(origin, inv_h, dims, quarter_limit, *p) >> SUB_BITS),
+        );
         let bits = self.cell_bits();
         radix_sort(&self.keys, bits.max(1), &mut self.perm, &mut self.radix);
-        let (mut pairs, mut run, mut prev) = (0.0, 0.0f64, None);
-        for &i in &self.perm {
-            let key = self.keys[i as usize];
-            if prev != Some(key) {
-                pairs += run * (run - 1.0);
-                run = 0.0;
-                prev = Some(key);
-            }
-            run += 1.0;
+        let mut counter = PairCounter::default();
+        match self.radix.sorted_packed() {
+            Some(sorted) => sorted.iter().for_each(|&pk| counter.add(pk >> 32)),
+            None => self
+                .perm
+                .iter()
+                .for_each(|&i| counter.add(self.keys[i as usize])),
         }
-        pairs += run * (run - 1.0);
+        let pairs = counter.total();
         for v in [&mut self.xs, &mut self.ys, &mut self.zs] {
             v.clear();
         }
@@ -384,6 +384,29 @@ impl Grid {
     #[inline]
     pub fn point(&self, s: usize) -> Point3 {
         [self.xs[s], self.ys[s], self.zs[s]]
+    }
+}
+
+/// `Σ m(m − 1)` over the runs of equal keys fed to it in sorted order.
+#[derive(Default)]
+struct PairCounter {
+    pairs: f64,
+    run: f64,
+    prev: Option<u64>,
+}
+
+impl PairCounter {
+    fn add(&mut self, key: u64) {
+        if self.prev != Some(key) {
+            self.pairs += self.run * (self.run - 1.0);
+            self.run = 0.0;
+            self.prev = Some(key);
+        }
+        self.run += 1.0;
+    }
+
+    fn total(&self) -> f64 {
+        self.pairs + self.run * (self.run - 1.0)
     }
 }
 
@@ -746,7 +769,10 @@ mod tests {
         for (rc, gc) in r.cells.iter().zip(&g.cells) {
             assert_eq!((rc.c, rc.start, rc.end), (gc.c, gc.start, gc.end));
             let orig = &r.orig[rc.start as usize..rc.end as usize];
-            assert!(orig.windows(2).all(|w| w[0] < w[1]), "input order in a cell");
+            assert!(
+                orig.windows(2).all(|w| w[0] < w[1]),
+                "input order in a cell"
+            );
             for (s, &o) in (rc.start as usize..).zip(orig) {
                 assert_eq!(r.point(s), pts[o as usize]);
             }

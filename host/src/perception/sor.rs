@@ -169,6 +169,43 @@ fn threshold(avg: impl Iterator<Item = f64> + Clone, n: usize, std_ratio: f64) -
     mean + std_ratio * std
 }
 
+/// Lanes of [`sum_in_lanes`].
+const SUM_LANES: usize = 4;
+
+/// `Σ f(m)` over `means`, in [`SUM_LANES`] interleaved lanes added pairwise at the end.
+fn sum_in_lanes(means: &[MeanDistance], f: impl Fn(&MeanDistance) -> f64) -> f64 {
+    let mut lanes = [0.0f64; SUM_LANES];
+    let chunks = means.chunks_exact(SUM_LANES);
+    for m in chunks.remainder() {
+        lanes[0] += f(m);
+    }
+    for c in chunks {
+        for (lane, m) in lanes.iter_mut().zip(c) {
+            *lane += f(m);
+        }
+    }
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
+}
+
+/// [`threshold`] over the bounded means, its sums in lanes (see
+/// [`keep_by_bounded_threshold`]). A term that Open3D skips (a mean of 0 or NaN) is added
+/// as +0, which changes no sum.
+fn threshold_in_lanes(means: &[MeanDistance], std_ratio: f64) -> f64 {
+    let valid = means.len() as f64;
+    let positive = |a: f64| if a > 0.0 { a } else { 0.0 };
+    let mean = sum_in_lanes(means, |m| positive(m.mean)) / valid;
+    let sq = sum_in_lanes(means, |m| {
+        let a = m.mean;
+        if a > 0.0 {
+            (a - mean) * (a - mean)
+        } else {
+            0.0
+        }
+    });
+    let std = (sq / (valid - 1.0)).sqrt();
+    mean + std_ratio * std
+}
+
 /// Open3D's decision over the exact per-point mean distances.
 /// Into `kept` (cleared first).
 fn keep_by_threshold(avg: &[f64], std_ratio: f64, kept: &mut Vec<usize>) {
@@ -189,17 +226,18 @@ fn keep_by_threshold(avg: &[f64], std_ratio: f64, kept: &mut Vec<usize>) {
 /// `dm = Σeᵢ / n`, the deviations `aᵢ − mean` (i in `V`) by `eᵢ + dm` each, so their
 /// Euclidean norm by at most `‖e‖ + √n·dm` and the standard deviation by that over
 /// `√(n − 1)`. Each side's threshold is n-term f64 sums: a relative `(4n + 16)·2⁻⁵³`
-/// covers the rounding of both.
+/// covers the rounding of both. Here the sums run in [`SUM_LANES`] interleaved lanes
+/// (a sequential sum is one chain of dependent additions): each term then goes through
+/// fewer roundings than in a sequential sum, so the same allowance covers them.
 fn keep_by_bounded_threshold(
     means: &[MeanDistance],
     std_ratio: f64,
     kept: &mut Vec<usize>,
 ) -> bool {
     let n = means.len();
-    let t = threshold(means.iter().map(|m| m.mean), n, std_ratio);
-    let (sum_e, sum_e2) = means.iter().fold((0.0f64, 0.0f64), |(s, s2), m| {
-        (s + m.err, s2 + m.err * m.err)
-    });
+    let t = threshold_in_lanes(means, std_ratio);
+    let sum_e = sum_in_lanes(means, |m| m.err);
+    let sum_e2 = sum_in_lanes(means, |m| m.err * m.err);
     let nf = n as f64;
     let dm = sum_e / nf;
     let ds = if n > 1 {
