@@ -118,9 +118,17 @@ impl Components {
         dense
     }
 
-    /// Per sorted point, an identifier of its component (cores only), below `g.len()`.
+    /// Per sorted point, an identifier of its component (cores only), below
+    /// [`Self::id_bound`].
     pub fn of_points(&self) -> &[u32] {
         &self.comp
+    }
+
+    /// A bound of the component identifiers of the last [`Self::find`]: the number of
+    /// cells with the cell shortcut, else of points (an identifier is a root of the
+    /// union-find). Tables by identifier need only this many entries.
+    pub fn id_bound(&self) -> usize {
+        self.parent.len()
     }
 
     /// Joins cells `a` and `b` if both hold cores, are not one component yet and a core

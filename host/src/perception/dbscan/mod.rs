@@ -146,11 +146,12 @@ impl Work {
 
         self.components.find(g, &self.core, search);
         let (core, comp) = (&self.core, self.components.of_points());
+        let ids = self.components.id_bound();
 
         // Cluster numbers: components ordered by their lowest original core index.
         let first = &mut self.first;
         first.clear();
-        first.resize(n, u32::MAX);
+        first.resize(ids, u32::MAX);
         for s in 0..n {
             if core[s] {
                 let c = comp[s] as usize;
@@ -160,14 +161,14 @@ impl Work {
         let roots = &mut self.roots;
         roots.clear();
         roots.extend(
-            (0..n)
+            (0..ids)
                 .filter(|&c| first[c] != u32::MAX)
                 .map(|c| (first[c], c)),
         );
         roots.sort_unstable();
         let label_of = &mut self.label_of;
         label_of.clear();
-        label_of.resize(n, -1);
+        label_of.resize(ids, -1);
         for (l, &(_, c)) in roots.iter().enumerate() {
             label_of[c] = l as i32;
         }

@@ -248,8 +248,20 @@ impl Knn {
     pub(super) fn cells_within(&mut self, grid: &Grid, c: [i64; 3], t: f32) -> i64 {
         self.far_spans.clear();
         let mut reach = 0i64;
-        for (cell, &lb) in grid.cells.iter().zip(&self.boxes.lb) {
-            if lb <= t {
+        // The bounds are tested LANES at a time into a bit mask (vector compares), and
+        // only the few cells within are visited: a scan of every cell per isolated
+        // point was a tenth of the statistical filter's query loop.
+        let cells = &grid.cells;
+        for (chunk_at, lbs) in (0..).step_by(LANES).zip(self.boxes.lb.chunks_exact(LANES)) {
+            let mut within = 0u32;
+            for (j, &lb) in lbs.iter().enumerate() {
+                within |= u32::from(lb <= t) << j;
+            }
+            while within != 0 {
+                let i = chunk_at + within.trailing_zeros() as usize;
+                within &= within - 1;
+                // The padding's far boxes are past the last cell.
+                let Some(cell) = cells.get(i) else { break };
                 // Cells next to each other in the grid's order are one span of points
                 // (fewer, longer copies).
                 let (s0, e0) = (cell.start as usize, cell.end as usize);
