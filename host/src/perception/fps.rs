@@ -9,8 +9,8 @@
 //! points in input order, not pick order: [`fps_indices`] returns pick order, and the
 //! pipeline and CLI sort them.
 //!
-//! Speed: points are ordered along a space-filling curve and cut into leaves of 32, leaves
-//! into groups of 8; each leaf and group keeps its bounding box and its largest current
+//! Speed: points are ordered along a space-filling curve and cut into leaves of 16, leaves
+//! into groups of 16; each leaf and group keeps its bounding box and its largest current
 //! distance. A new pick only visits groups, then leaves, whose box is nearer to it than
 //! their largest distance; all other distances provably cannot shrink. Every distance that
 //! is computed is computed exactly as in the plain algorithm, so the result is identical,
@@ -23,10 +23,13 @@ use super::Point3;
 use super::error::FilterError;
 
 /// Points per leaf. The last leaf is padded (distance -inf, never picked), so that every
-/// leaf update is one fixed-size loop the compiler unrolls and vectorises.
-const LEAF: usize = 32;
+/// leaf update is one fixed-size loop the compiler unrolls and vectorises. With 16 points
+/// a leaf and 16 leaves a group (groups of 256 points, as with 32 and 8) a pick updates
+/// fewer distances in its tighter leaves: 8143 → 512 points took 0.37–0.39 ms against
+/// 0.41–0.42 (32 and 16 leaves: 0.42–0.43; 8 and 32: 0.46–0.48; 16 and 8: 0.43–0.47).
+const LEAF: usize = 16;
 /// Leaves per group (the last group is padded with empty leaves).
-const GROUP: usize = 8;
+const GROUP: usize = 16;
 /// Groups are padded to a multiple of this, for the vectorised box tests.
 const GROUP_PAD: usize = 4;
 const MORTON_BITS: u32 = 5;
@@ -301,8 +304,8 @@ impl FarthestPointSampler {
     }
 
     /// Morton order of the points into `perm` (stable radix sort of 15-bit codes: two
-    /// passes). A 32³ curve is fine enough for leaves of 32 points: with 128³ (three
-    /// passes) the sampling measured no faster and the sort slower.
+    /// passes). A 32³ curve is fine enough for leaves of 16 points (64³ measured the
+    /// same); with 128³ (three passes) the sampling measured no faster and the sort slower.
     fn morton_order(&mut self, points: &[Point3], lo: Point3, hi: Point3) {
         self.morton
             .order(points, lo, hi, MORTON_BITS, &mut self.perm);
