@@ -51,12 +51,16 @@ pub fn crop_indices_into(
             & (p[2] >= min[2])
             & (p[2] <= max[2])
     };
-    kept.reserve(points.len());
+    // Compacted without a branch per point (every index is written, the count only
+    // grows for points inside): on a masked cloud with scattered outliers the branch
+    // mispredicted.
+    kept.resize(points.len(), 0);
+    let mut m = 0;
     for (i, p) in points.iter().enumerate() {
-        if inside(p) {
-            kept.push(i);
-        }
+        kept[m] = i;
+        m += usize::from(inside(p));
     }
+    kept.truncate(m);
     Ok(())
 }
 
@@ -95,9 +99,10 @@ pub fn random_subset_into(
     // Every k-subset is equally likely.
     for j in n - k..n {
         let t = rng.below(j as u64 + 1) as usize;
-        if set(t, bits) {
-            set(j, bits);
-        }
+        // `j` is set when `t` was taken, without a branch: about every third draw (late
+        // in the loop) hits a taken index, and that branch mispredicted.
+        let taken = set(t, bits);
+        bits[j / 64] |= u64::from(taken) << (j % 64);
     }
     out.reserve(k);
     for (w, &word) in bits.iter().enumerate() {
