@@ -143,6 +143,24 @@ mod tests {
         assert!(crop_indices(&pts, [f64::NAN; 3], [1.0; 3]).is_err());
     }
 
+    /// Floyd's algorithm as written in the books (a set, a branch per draw): the same
+    /// subset as the bitmap version, draw for draw.
+    #[test]
+    fn subset_is_floyds_draw_for_draw() {
+        for (n, k, seed) in [(10, 3, 1), (1000, 999, 2), (20_680, 8192, 0), (5000, 64, 9)] {
+            let mut rng = Rng::seed_from_u64(seed);
+            let mut taken = std::collections::BTreeSet::new();
+            for j in n - k..n {
+                let t = rng.below(j as u64 + 1) as usize;
+                if !taken.insert(t) {
+                    taken.insert(j);
+                }
+            }
+            let want: Vec<usize> = taken.into_iter().collect();
+            assert_eq!(random_subset(n, k, seed), want, "n {n} k {k}");
+        }
+    }
+
     #[test]
     fn subset_is_sorted_distinct_seeded_and_uniform() {
         let a = random_subset(1000, 300, 4);
