@@ -26,7 +26,8 @@ use super::error::FilterError;
 /// leaf update is one fixed-size loop the compiler unrolls and vectorises. With 16 points
 /// a leaf and 16 leaves a group (groups of 256 points, as with 32 and 8) a pick updates
 /// fewer distances in its tighter leaves: 8143 → 512 points took 0.37–0.39 ms against
-/// 0.41–0.42 (32 and 16 leaves: 0.42–0.43; 8 and 32: 0.46–0.48; 16 and 8: 0.43–0.47).
+/// 0.41–0.42 (leaves of 16 in groups of 32: 0.43–0.44; of 8 in 32: 0.47–0.50; of 16 in
+/// 8: 0.43–0.47).
 const LEAF: usize = 16;
 /// Leaves per group (the last group is padded with empty leaves).
 const GROUP: usize = 16;
