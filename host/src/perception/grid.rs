@@ -570,29 +570,18 @@ fn radix_sort_packed(keys: &[u64], bits: u32, perm: &mut Vec<u32>, scratch: &mut
                 sum += hist[q][d];
             }
         }
-        let (head, rest) = pairs.split_at(part.min(pairs.len()));
+        let (p0, rest) = pairs.split_at(part.min(pairs.len()));
         let (p1, rest) = rest.split_at(part.min(rest.len()));
         let (p2, p3) = rest.split_at(part.min(rest.len()));
-        // Parts 0-2 are whole, part 3 may be shorter: its tail runs alone.
-        let [n0, n1, n2, n3] = &mut next;
-        for (i, &a) in head.iter().enumerate() {
-            let da = digit(a);
-            tmp[n0[da] as usize] = a;
-            n0[da] += 1;
-            if let Some(&b) = p1.get(i) {
-                let db = digit(b);
-                tmp[n1[db] as usize] = b;
-                n1[db] += 1;
-            }
-            if let Some(&c) = p2.get(i) {
-                let dc = digit(c);
-                tmp[n2[dc] as usize] = c;
-                n2[dc] += 1;
-            }
-            if let Some(&e) = p3.get(i) {
-                let de = digit(e);
-                tmp[n3[de] as usize] = e;
-                n3[de] += 1;
+        // Step `i` takes key `i` of every part that has one (the first part is the
+        // longest; the later ones may be shorter).
+        for i in 0..p0.len() {
+            for (at, p) in next.iter_mut().zip([p0, p1, p2, p3]) {
+                if let Some(&pk) = p.get(i) {
+                    let d = digit(pk);
+                    tmp[at[d] as usize] = pk;
+                    at[d] += 1;
+                }
             }
         }
         std::mem::swap(pairs, tmp);
