@@ -923,7 +923,7 @@ mod tests {
         let mut r = crate::rng::Rng::seed_from_u64(5);
         let mut scratch = RadixScratch::default();
         let mut perm = Vec::new();
-        // Packed (<= 32 bits, one to three passes) and wide keys; the high bits above
+        // Packed (<= 32 bits, one to four passes) and wide keys; the high bits above
         // `bits` must be ignored, and small key ranges give many ties.
         for (bits, range_bits, n) in [
             (9, 9, 0),
