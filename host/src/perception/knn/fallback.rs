@@ -9,136 +9,14 @@
 //! nearest cell, else the farthest corners of the nearest boxes), and all cells within it
 //! are searched on the f32 block of [`super::block32`].
 
+use super::cell_boxes::{BOX_SLACK, LANES};
 use super::{BOUND_MARGIN, Knn, block_bounds, guarantee2};
 use crate::perception::Point3;
 use crate::perception::grid::{Grid, dist2};
 use glam::Vec4;
 
-/// Lanes of the cell-box loops (the boxes are padded to a multiple).
-const LANES: usize = 8;
 /// Lanes of one SSE register of f32.
 const SSE: usize = 4;
-/// Absolute slack (cells) on the f32 box bounds, far above their rounding.
-const BOX_SLACK: f32 = 1e-3;
-
-/// Boxes of the occupied cells of one grid, for isolated queries.
-#[derive(Debug, Default, Clone)]
-pub(super) struct CellBoxes {
-    /// Cell centres in cell units, padded to whole lanes with far-away boxes.
-    cx: Vec<f32>,
-    cy: Vec<f32>,
-    cz: Vec<f32>,
-    count: Vec<u32>,
-    /// Lower and upper bounds of the squared distance (cell units²) of the last query.
-    lb: Vec<f32>,
-    ub: Vec<f32>,
-    /// Smallest known k-th distance (cell units, rounded up) of each cell's points.
-    min_kth: Vec<f32>,
-    kth_ready: bool,
-    /// Cells of the grid these boxes describe, and its largest dimension (cells).
-    cells: usize,
-    size: f32,
-}
-
-impl CellBoxes {
-    /// Forgets the boxes (a new search may use another grid); keeps the allocations.
-    pub fn invalidate(&mut self) {
-        self.cells = usize::MAX;
-        self.kth_ready = false;
-    }
-
-    /// Records each cell's smallest known k-th distance (`kth_at`, metres, by sorted
-    /// position; infinite where unknown).
-    fn known_kth(&mut self, grid: &Grid, kth_at: &[f64]) {
-        self.min_kth.clear();
-        self.min_kth.extend(grid.cells.iter().map(|cell| {
-            let m = kth_at[cell.start as usize..cell.end as usize]
-                .iter()
-                .fold(f64::INFINITY, |m, &v| if v < m { v } else { m });
-            (m / grid.h * (1.0 + 1e-6)).min(f64::from(f32::MAX)) as f32
-        }));
-        self.min_kth.resize(self.cx.len(), f32::MAX);
-        self.kth_ready = true;
-    }
-
-    /// Smallest `min_kth + sqrt(ub)` over the cells (cell units): with the last bounds, a
-    /// bound of the query's k-th distance, since the k-th distance is 1-Lipschitz.
-    fn lipschitz_bound(&self) -> f32 {
-        let mut acc = Vec4::INFINITY;
-        for (mk, ub) in self
-            .min_kth
-            .chunks_exact(SSE)
-            .zip(self.ub.chunks_exact(SSE))
-        {
-            acc = acc.min(Vec4::from_slice(mk) + Vec4::from_slice(ub).sqrt());
-        }
-        acc.min_element()
-    }
-
-    fn build(&mut self, grid: &Grid) {
-        let n = grid.cells.len();
-        let padded = n.next_multiple_of(LANES);
-        for v in [&mut self.cx, &mut self.cy, &mut self.cz] {
-            v.clear();
-        }
-        self.count.clear();
-        for cell in &grid.cells {
-            self.cx.push(cell.c[0] as f32 + 0.5);
-            self.cy.push(cell.c[1] as f32 + 0.5);
-            self.cz.push(cell.c[2] as f32 + 0.5);
-            self.count.push(cell.end - cell.start);
-        }
-        for v in [&mut self.cx, &mut self.cy, &mut self.cz] {
-            v.resize(padded, 1e18);
-        }
-        self.count.resize(padded, 0);
-        self.lb.resize(padded, 0.0);
-        self.ub.resize(padded, 0.0);
-        self.cells = n;
-        self.size = grid.dims.iter().fold(0.0f32, |m, &d| m.max(d as f32));
-    }
-
-    /// Box distance bounds (cell units²) from `qc` (cell units) to every cell.
-    fn bound(&mut self, qc: [f32; 3]) {
-        // f32 rounding of offsets up to the grid's size (at most 2²¹ cells) stays far
-        // below this slack.
-        let size = qc.iter().fold(self.size, |m, &v| m.max(v.abs()));
-        let slack = BOX_SLACK + 1e-6 * size;
-        let half = Vec4::splat(0.5 + slack);
-        let q = qc.map(Vec4::splat);
-        // Explicit lanes: left to LLVM, the f32 `max` (NaN-aware) kept this loop scalar.
-        let it = self
-            .cx
-            .chunks_exact(SSE)
-            .zip(self.cy.chunks_exact(SSE))
-            .zip(self.cz.chunks_exact(SSE))
-            .zip(self.lb.chunks_exact_mut(SSE))
-            .zip(self.ub.chunks_exact_mut(SSE));
-        for ((((xs, ys), zs), lb), ub) in it {
-            let a = [xs, ys, zs].map(Vec4::from_slice);
-            let a: [Vec4; 3] = std::array::from_fn(|i| (a[i] - q[i]).abs());
-            let g = a.map(|v| (v - half).max(Vec4::ZERO));
-            (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).write_to_slice(lb);
-            let f = a.map(|v| v + half);
-            (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).write_to_slice(ub);
-        }
-    }
-
-    /// Points in cells whose farthest corner is within `t` (cell units²).
-    fn points_within(&self, t: f32) -> u32 {
-        let mut acc = [0u32; LANES];
-        for (ub, cn) in self
-            .ub
-            .chunks_exact(LANES)
-            .zip(self.count.chunks_exact(LANES))
-        {
-            for l in 0..LANES {
-                acc[l] += if ub[l] <= t { cn[l] } else { 0 };
-            }
-        }
-        acc.iter().sum()
-    }
-}
 
 impl Knn {
     /// Redoes one query whose block answer was not provably exact; `bound2` is an upper
@@ -168,7 +46,7 @@ impl Knn {
                 bound2 = bound2.min(kth2);
             }
         }
-        self.bound_boxes(grid, q);
+        self.bound_boxes::<false>(grid, q);
         Some(self.within_bound(grid, q, c, k, bound2))
     }
 
@@ -181,18 +59,25 @@ impl Knn {
         self.within_bound(grid, q, c, k, bound2)
     }
 
-    fn bound_boxes(&mut self, grid: &Grid, q: Point3) {
+    /// Bounds the cell boxes for `q` (see [`CellBoxes::bound`]); returns the Lipschitz
+    /// bound (cell units) with `LIPSCHITZ`.
+    fn bound_boxes<const LIPSCHITZ: bool>(&mut self, grid: &Grid, q: Point3) -> f32 {
         if self.boxes.cells != grid.cells.len() {
             self.boxes.build(grid);
         }
-        let qc: [f32; 3] = std::array::from_fn(|a| ((q[a] - grid.origin[a]) / grid.h) as f32);
-        self.boxes.bound(qc);
+        self.boxes.bound::<LIPSCHITZ>(Self::cell_units(grid, q))
     }
 
-    /// A bound (metres²) of the k-th squared distance from the boxes' farthest corners:
-    /// doubling from the nearest other box's gap plus two cells until k points are
-    /// reached, then narrowed by bisection.
-    fn corner_bound(&self, grid: &Grid, k: usize) -> f64 {
+    /// `q` in cell units from the grid's origin.
+    fn cell_units(grid: &Grid, q: Point3) -> [f32; 3] {
+        std::array::from_fn(|a| ((q[a] - grid.origin[a]) / grid.h) as f32)
+    }
+
+    /// A bound (metres²) of the k-th squared distance of `q` from the boxes' farthest
+    /// corners: doubling from the nearest other box's gap plus two cells until k points
+    /// are reached, then narrowed by bisection. Uses the last [`Self::bound_boxes`].
+    fn corner_bound(&mut self, grid: &Grid, q: Point3, k: usize) -> f64 {
+        self.boxes.upper(Self::cell_units(grid, q));
         let b = &self.boxes;
         let near = b.lb[..b.cells]
             .iter()
@@ -252,11 +137,12 @@ impl Knn {
         // only the few cells within are visited: a scan of every cell per isolated
         // point was a tenth of the statistical filter's query loop.
         let cells = &grid.cells;
+        let tv = Vec4::splat(t);
         for (chunk_at, lbs) in (0..).step_by(LANES).zip(self.boxes.lb.chunks_exact(LANES)) {
-            let mut within = 0u32;
-            for (j, &lb) in lbs.iter().enumerate() {
-                within |= u32::from(lb <= t) << j;
-            }
+            // Two compares and their sign masks (`movmskps`): left to LLVM, the mask was
+            // built from eight scalar compares.
+            let half = |j: usize| Vec4::from_slice(&lbs[j..j + SSE]).cmple(tv).bitmask();
+            let mut within = half(0) | (half(SSE) << SSE);
             while within != 0 {
                 let i = chunk_at + within.trailing_zeros() as usize;
                 within &= within - 1;
@@ -281,16 +167,18 @@ impl Knn {
     /// isolated grid point `q`, once the other points' k-th distances are known; the
     /// cell boxes are left bounded for `q`.
     pub(super) fn isolated_bound(&mut self, grid: &Grid, q: Point3, k: usize) -> f64 {
-        self.bound_boxes(grid, q);
+        if self.boxes.cells != grid.cells.len() {
+            self.boxes.build(grid);
+        }
         if !self.boxes.kth_ready {
             self.boxes.known_kth(grid, &self.kth_at);
         }
         // kth(p) + |q − p| for the point of smallest known k-th distance of each cell.
-        let bound = f64::from(self.boxes.lipschitz_bound()) * (1.0 + 1e-5) * grid.h;
+        let bound = f64::from(self.bound_boxes::<true>(grid, q)) * (1.0 + 1e-5) * grid.h;
         if bound.is_finite() {
             bound * bound
         } else {
-            self.corner_bound(grid, k)
+            self.corner_bound(grid, q, k)
         }
     }
 

@@ -15,6 +15,7 @@
 //! k-d tree) bit for bit.
 
 mod block32;
+mod cell_boxes;
 mod fallback;
 mod gather;
 mod select;
@@ -23,7 +24,7 @@ mod sums;
 use super::Point3;
 use super::grid::{Grid, dist2};
 use block32::{Block32, Relative32, RunBlock};
-use fallback::CellBoxes;
+use cell_boxes::CellBoxes;
 pub(crate) use sums::MeanDistance;
 
 /// Relative safety margin on distances derived from cell boundaries, far above the rounding
