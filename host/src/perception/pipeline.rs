@@ -227,8 +227,10 @@ impl DenoisePipeline {
         let k = sor.neighbors.min(n);
         b.alive.clear();
         b.alive.resize(n, false);
+        // Through a slice: stores through the vector reloaded its pointer and length.
+        let alive = b.alive.as_mut_slice();
         for &i in &b.sor_kept {
-            b.alive[i] = true;
+            alive[i] = true;
         }
 
         self.radius_stages(points, k, &mut report, b)?;
@@ -314,7 +316,7 @@ impl DenoisePipeline {
             Some(&bounds),
             &mut b.ror_kept,
         )?;
-        let alive = &mut b.alive;
+        let alive = b.alive.as_mut_slice();
         alive.fill(false);
         for &j in &b.ror_kept {
             alive[b.sor_kept[j]] = true;

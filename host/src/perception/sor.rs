@@ -97,6 +97,8 @@ impl StatisticalOutlierFilter {
     pub(crate) fn kth_bounds(&self, out: &mut Vec<f64>) {
         out.clear();
         out.resize(self.grid.len(), f64::INFINITY);
+        // Through a slice: stores through the vector reloaded its pointer and length.
+        let out = out.as_mut_slice();
         for (&o, &b) in self.grid.orig.iter().zip(self.knn.kth_found()) {
             out[o as usize] = b;
         }

@@ -123,6 +123,8 @@ impl Work {
         let n = g.len();
         self.core.clear();
         self.core.resize(n, false);
+        // Through slices: stores through the vectors reloaded their pointers and lengths.
+        let (core, surely) = (self.core.as_mut_slice(), self.surely.as_slice());
         for cell in &g.cells {
             let (cs, ce) = (cell.start as usize, cell.end as usize);
             if search.cell_within {
@@ -133,13 +135,13 @@ impl Work {
                 };
                 if m >= min_points {
                     for s in cs..ce {
-                        self.core[s] = live(s);
+                        core[s] = live(s);
                     }
                     continue;
                 }
             }
             for s in (cs..ce).filter(|&s| live(s)) {
-                self.core[s] = self.surely.get(s).copied().unwrap_or(false)
+                core[s] = surely.get(s).copied().unwrap_or(false)
                     || search.has_at_least(g, s, cell, min_points, alive);
             }
         }
@@ -173,9 +175,9 @@ impl Work {
             label_of[c] = l as i32;
         }
 
-        let labels = &mut self.labels;
-        labels.clear();
-        labels.resize(n, -1);
+        self.labels.clear();
+        self.labels.resize(n, -1);
+        let labels = self.labels.as_mut_slice();
         for cell in &g.cells {
             for s in (cell.start as usize..cell.end as usize).filter(|&s| live(s)) {
                 let label = if core[s] {
@@ -192,7 +194,7 @@ impl Work {
                 labels[g.orig[s] as usize] = label;
             }
         }
-        labels
+        &self.labels
     }
 }
 
