@@ -16,20 +16,22 @@ pub(super) const BOX_SLACK: f32 = 1e-3;
 /// Boxes of the occupied cells of one grid, for isolated queries.
 #[derive(Debug, Default, Clone)]
 pub(super) struct CellBoxes {
-    /// Cell centres in cell units, padded to whole lanes with far-away boxes.
-    pub(super) cx: Vec<f32>,
-    pub(super) cy: Vec<f32>,
-    pub(super) cz: Vec<f32>,
-    pub(super) count: Vec<u32>,
-    /// Lower and upper bounds of the squared distance (cell units²) of the last query.
+    /// Cell centres in cell units, padded to whole lanes with far-away boxes, and the
+    /// number of points of each cell.
+    cx: Vec<f32>,
+    cy: Vec<f32>,
+    cz: Vec<f32>,
+    count: Vec<u32>,
+    /// Lower bounds of the squared distance (cell units²) from the last bounded query to
+    /// each cell, and upper bounds (farthest corners) from the last corner bound's.
     pub(super) lb: Vec<f32>,
-    pub(super) ub: Vec<f32>,
+    ub: Vec<f32>,
     /// Smallest known k-th distance (cell units, rounded up) of each cell's points.
-    pub(super) min_kth: Vec<f32>,
+    min_kth: Vec<f32>,
     pub(super) kth_ready: bool,
     /// Cells of the grid these boxes describe, and its largest dimension (cells).
     pub(super) cells: usize,
-    pub(super) size: f32,
+    size: f32,
 }
 
 impl CellBoxes {
@@ -53,6 +55,7 @@ impl CellBoxes {
         self.kth_ready = true;
     }
 
+    /// The boxes of the occupied cells of `grid`.
     pub(super) fn build(&mut self, grid: &Grid) {
         let n = grid.cells.len();
         let padded = n.next_multiple_of(LANES);
