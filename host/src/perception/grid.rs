@@ -7,7 +7,9 @@
 //! by original index; grids for radius searches keep the input order inside a cell), as
 //! structure-of-arrays coordinates so that distance loops vectorise. Because x is fastest,
 //! the cells `x0..=x1` of one (y, z) row are one contiguous slice of the sorted points: a
-//! neighbourhood of `(2r+1)^3` cells is `(2r+1)^2` slices, found by one hash lookup each.
+//! neighbourhood of `(2r+1)^3` cells is `(2r+1)^2` slices, found by one look-up each: in
+//! a table of every (y, z) row on object-sized grids, else in a hash table of the occupied
+//! rows.
 //!
 //! Building is a stable LSD radix sort on the dense cell number (no comparisons): about
 //! 19 ns a point for 8192 points with sub-cells, all of it included (bounds, keys, sort,
@@ -29,6 +31,13 @@ const PACKED_BUCKETS: usize = 1 << PACKED_RADIX_BITS;
 /// [`radix_sort_packed`]).
 const SCATTER_PARTS: usize = 4;
 const EMPTY_ROW: u64 = u64::MAX;
+/// The rows are indexed densely (one entry per (y, z), no hashing) when there are at
+/// most this many entries per occupied cell, or at most [`DENSE_ROWS_ALWAYS`]: on
+/// object-sized clouds the table is a few tens of kilobytes, and the rows around a cell
+/// share its cache lines, where the hash table's probes missed the cache (row look-ups
+/// took half the time they did on the anchors' pipeline, by a sampling profile).
+const DENSE_ROWS_PER_CELL: usize = 8;
+const DENSE_ROWS_ALWAYS: usize = 4096;
 /// Row without an x index (its cells are too sparse along x for one).
 const NO_X_INDEX: u32 = u32::MAX;
 /// A row gets an x index when its x extent is at most this many entries per cell (plus
@@ -43,6 +52,18 @@ pub(crate) struct Cell {
     pub c: [i64; 3],
     pub start: u32,
     pub end: u32,
+}
+
+/// One occupied row of cells (fixed y, z): cells `begin..end` (into `Grid::cells`), the
+/// x coordinates of its first and last cell, and the offset of its x index in `row_x`
+/// ([`NO_X_INDEX`]: none, binary search).
+#[derive(Debug, Clone, Copy, Default)]
+struct Row {
+    begin: u32,
+    end: u32,
+    x_index: u32,
+    x_lo: u32,
+    x_hi: u32,
 }
 
 /// A grid over one point set. Reusable: [`Grid::build`] keeps the allocations.
@@ -63,10 +84,11 @@ pub(crate) struct Grid {
     pub orig: Vec<u32>,
     /// Occupied cells in (z, y, x) order.
     pub cells: Vec<Cell>,
-    /// Open-addressing table: row number `z * ny + y` -> cells `begin..end` of that row
-    /// and the offset of its x index in `row_x` ([`NO_X_INDEX`]: none, binary search).
+    /// The occupied rows. Dense (`row_keys` empty): indexed by the row number
+    /// `z * ny + y`, an empty row has no cells. Else an open-addressing table: row number
+    /// in `row_keys`, its row in `row_vals` at the same slot.
     row_keys: Vec<u64>,
-    row_vals: Vec<(u32, u32, u32)>,
+    row_vals: Vec<Row>,
     row_mask: usize,
     /// Per indexed row, for each x from its first to its last cell: the index (into
     /// `cells`) of the first cell at or after x. Replaces two binary searches per row
@@ -242,14 +264,21 @@ impl Grid {
     }
 
     fn build_rows(&mut self) {
-        let slots = (self.cells.len() * 2).next_power_of_two().max(16);
-        self.row_keys.clear();
-        self.row_keys.resize(slots, EMPTY_ROW);
-        self.row_vals.clear();
-        self.row_vals.resize(slots, (0, 0, NO_X_INDEX));
-        self.row_mask = slots - 1;
-        self.row_x.clear();
         let ny = self.dims[1];
+        let n_rows = (ny * self.dims[2]) as usize;
+        let dense = n_rows <= (self.cells.len() * DENSE_ROWS_PER_CELL).max(DENSE_ROWS_ALWAYS);
+        self.row_keys.clear();
+        self.row_vals.clear();
+        if dense {
+            self.row_vals.resize(n_rows, Row::default());
+            self.row_mask = 0;
+        } else {
+            let slots = (self.cells.len() * 2).next_power_of_two().max(16);
+            self.row_keys.resize(slots, EMPTY_ROW);
+            self.row_vals.resize(slots, Row::default());
+            self.row_mask = slots - 1;
+        }
+        self.row_x.clear();
         let mut i = 0;
         while i < self.cells.len() {
             let c = self.cells[i].c;
@@ -258,11 +287,16 @@ impl Grid {
                 j += 1;
             }
             let key = (c[2] * ny + c[1]) as u64;
-            let mut slot = (row_hash(key) >> 32) as usize & self.row_mask;
-            while self.row_keys[slot] != EMPTY_ROW {
-                slot = (slot + 1) & self.row_mask;
-            }
-            self.row_keys[slot] = key;
+            let slot = if dense {
+                key as usize
+            } else {
+                let mut slot = (row_hash(key) >> 32) as usize & self.row_mask;
+                while self.row_keys[slot] != EMPTY_ROW {
+                    slot = (slot + 1) & self.row_mask;
+                }
+                self.row_keys[slot] = key;
+                slot
+            };
             let (x_lo, x_hi) = (self.cells[i].c[0], self.cells[j - 1].c[0]);
             let extent = (x_hi - x_lo) as usize + 1;
             let off = self.row_x.len();
@@ -277,11 +311,14 @@ impl Grid {
                     self.row_x.push(at as u32);
                 }
             }
-            self.row_vals[slot] = (
-                i as u32,
-                j as u32,
-                if indexed { off as u32 } else { NO_X_INDEX },
-            );
+            // Cell coordinates are below 2^20 (`MAX_CELLS_PER_AXIS`).
+            self.row_vals[slot] = Row {
+                begin: i as u32,
+                end: j as u32,
+                x_index: if indexed { off as u32 } else { NO_X_INDEX },
+                x_lo: x_lo as u32,
+                x_hi: x_hi as u32,
+            };
             i = j;
         }
     }
@@ -304,20 +341,22 @@ impl Grid {
         c
     }
 
-    /// Cells `begin..end` (indices into `cells`) of row (y, z) and its x index offset, or
-    /// `None` if the row is empty.
+    /// Row (y, z), or `None` if it is empty.
     #[inline]
-    fn row(&self, y: i64, z: i64) -> Option<(usize, usize, u32)> {
+    fn row(&self, y: i64, z: i64) -> Option<Row> {
         if y < 0 || z < 0 || y >= self.dims[1] || z >= self.dims[2] {
             return None;
         }
         let key = (z * self.dims[1] + y) as u64;
+        if self.row_keys.is_empty() {
+            let r = *self.row_vals.get(key as usize)?;
+            return (r.begin < r.end).then_some(r);
+        }
         let mut slot = (row_hash(key) >> 32) as usize & self.row_mask;
         loop {
             let k = self.row_keys[slot];
             if k == key {
-                let (b, e, off) = self.row_vals[slot];
-                return Some((b as usize, e as usize, off));
+                return Some(self.row_vals[slot]);
             }
             if k == EMPTY_ROW {
                 return None;
@@ -330,14 +369,15 @@ impl Grid {
     /// when none is occupied.
     #[inline]
     fn row_range(&self, x0: i64, x1: i64, y: i64, z: i64) -> Option<(usize, usize)> {
-        let (b, e, off) = self.row(y, z)?;
-        if off == NO_X_INDEX {
+        let r = self.row(y, z)?;
+        let (b, e) = (r.begin as usize, r.end as usize);
+        if r.x_index == NO_X_INDEX {
             let row = &self.cells[b..e];
             let i0 = row.partition_point(|c| c.c[0] < x0);
             let i1 = row.partition_point(|c| c.c[0] <= x1);
             return Some((b + i0, b + i1));
         }
-        let (x_lo, x_hi) = (self.cells[b].c[0], self.cells[e - 1].c[0]);
+        let (x_lo, x_hi) = (i64::from(r.x_lo), i64::from(r.x_hi));
         // First cell at or after x: b before the row, e after it, else the index.
         let first = |x: i64| -> usize {
             if x <= x_lo {
@@ -346,7 +386,7 @@ impl Grid {
                 e
             } else {
                 self.row_x
-                    .get(off as usize + (x - x_lo) as usize)
+                    .get(r.x_index as usize + (x - x_lo) as usize)
                     .map_or(e, |&i| i as usize)
             }
         };
@@ -971,9 +1011,36 @@ mod tests {
         // A sparse row: two points far apart along x (no x index for that row).
         pts.push([0.0, 0.5, 0.5]);
         pts.push([40.0, 0.5, 0.5]);
-        let mut g = Grid::default();
-        g.build(&pts, 0.05).unwrap();
-        assert!(g.row_vals.iter().any(|v| v.2 == NO_X_INDEX) || g.row_keys.len() < 16);
+        // A diagonal line through 400 cells along y and z: too many rows for a dense table.
+        let mut line = pts.clone();
+        line.extend((0..300).map(|i| [0.07 * i as f64; 3]));
+        for (pts, dense) in [(pts, true), (line, false)] {
+            let mut g = Grid::default();
+            g.build(&pts, 0.05).unwrap();
+            assert_eq!(g.row_keys.is_empty(), dense, "which row table");
+            assert!(
+                g.row_vals
+                    .iter()
+                    .any(|v| v.x_index == NO_X_INDEX && v.begin < v.end)
+            );
+            check_row_cells(&g);
+            // The far point's row, looked up anywhere along it.
+            let far = g.cell_of([40.0, 0.5, 0.5]);
+            assert!(g.row_cells(0, far[0] - 1, far[1], far[2]).is_some());
+            assert_eq!(g.row_cells(1, far[0] - 1, far[1], far[2]), None);
+            // Rows outside the grid, and empty rows inside it.
+            assert_eq!(g.row_cells(0, 10, -1, 0), None);
+            assert_eq!(g.row_cells(0, 10, 0, g.dims[2]), None);
+            let empty = (0..g.dims[1])
+                .flat_map(|y| (0..g.dims[2]).map(move |z| (y, z)))
+                .find(|&(y, z)| !g.cells.iter().any(|c| c.c[1] == y && c.c[2] == z))
+                .unwrap();
+            assert_eq!(g.row_cells(0, g.dims[0], empty.0, empty.1), None);
+        }
+    }
+
+    /// Random row look-ups of `g` against a scan of its cells.
+    fn check_row_cells(g: &Grid) {
         let mut r = crate::rng::Rng::seed_from_u64(9);
         for _ in 0..4000 {
             let c = g.cells[(r.next_u64() % g.cells.len() as u64) as usize].c;
@@ -995,9 +1062,5 @@ mod tests {
                 Some(&a) => assert_eq!(got, Some((a, want[want.len() - 1] + 1))),
             }
         }
-        // The far point's row, looked up anywhere along it.
-        let far = g.cell_of([40.0, 0.5, 0.5]);
-        assert!(g.row_cells(0, far[0] - 1, far[1], far[2]).is_some());
-        assert_eq!(g.row_cells(1, far[0] - 1, far[1], far[2]), None);
     }
 }
