@@ -297,13 +297,16 @@ impl ContactMap {
             let (mut t0, cell_end) = (cell.start as usize, cell.end as usize);
             while t0 < cell_end {
                 let t1 = (t0 + GROUP).min(cell_end);
-                // Which points may beat `best`, four at a time without branches: about a
+                // Which points may beat `best`, a group at a time without branches: about a
                 // quarter of a cell's points pass the distance test alone, a branch that
                 // mispredicted on every few points (most of the map's time).
-                let mut maybe = if grouped && t1 - t0 == GROUP {
-                    may_beat(g, t0, v, n, gamma, best)
+                // A cell's last group is tested whole where the sorted arrays run on (the
+                // following cell's points), and its bits cut to the cell.
+                let in_cell = (1u32 << (t1 - t0)) - 1;
+                let mut maybe = if grouped && t0 + GROUP <= g.len() {
+                    may_beat(g, t0, v, n, gamma, best) & in_cell
                 } else {
-                    (1u32 << (t1 - t0)) - 1
+                    in_cell
                 };
                 while maybe != 0 {
                     let t = t0 + maybe.trailing_zeros() as usize;
@@ -345,8 +348,10 @@ impl ContactMap {
     }
 }
 
-/// Hand points tested at once before the exact evaluation.
-const GROUP: usize = 4;
+/// Hand points tested at once before the exact evaluation: two AVX registers of f64 (the
+/// bench's map, median: 4 a group in SSE2 lanes 0.415–0.425 ms, in one AVX register
+/// 0.395–0.399, 8 with each cell's last group tested too 0.380).
+const GROUP: usize = 8;
 
 /// Largest coordinate magnitude, and smallest non-zero coordinate magnitude, at which
 /// the group test is used (see [`may_beat_portable`]).
@@ -403,14 +408,52 @@ fn may_beat_portable(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best:
 
 #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
 use may_beat_portable as may_beat;
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "sse2",
+    not(target_feature = "avx2")
+))]
+use may_beat_sse as may_beat;
+
+/// [`may_beat_portable`] in AVX registers of four f64 lanes on AVX2 builds: the SSE2
+/// test's operations, lane for lane, so the same bits.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[inline(always)]
+fn may_beat(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best: f64) -> u32 {
+    use safe_arch::{bitand_m256d, cmp_op, cmp_op_mask_m256d, m256d, move_mask_m256d};
+    let splat = safe_arch::set_splat_m256d;
+    let (vx, vy, vz) = (splat(v[0]), splat(v[1]), splat(v[2]));
+    let (nx, ny, nz) = (splat(n[0]), splat(n[1]), splat(n[2]));
+    let (b2, gam, bestv) = (splat(best * best), splat(gamma), splat(best));
+    let (g1, margin) = (splat((1.0 + gamma) * (1.0 + gamma)), splat(1.0 + 1e-10));
+    // |x| clears the sign bit.
+    let abs = m256d::from_bits([u64::MAX >> 1; 4]);
+    let lt = |a, b| cmp_op_mask_m256d::<{ cmp_op!(LessThanOrdered) }>(a, b);
+    let mut bits = 0u32;
+    for quarter in 0..GROUP / 4 {
+        let at = t + 4 * quarter;
+        let load = |c: &[f64]| m256d::from_array([c[at], c[at + 1], c[at + 2], c[at + 3]]);
+        let (dx, dy, dz) = (load(&g.xs) - vx, load(&g.ys) - vy, load(&g.zs) - vz);
+        let d2 = dx * dx + dy * dy + dz * dz;
+        let dot = bitand_m256d(dx * nx + dy * ny + dz * nz, abs);
+        let rhs = bestv + gam * dot;
+        let near = lt(d2, b2);
+        // The normals are finite (`smallest_eigenvector` scales its input), so `rhs` is.
+        let aligned = lt(g1 * d2, rhs * rhs * margin);
+        bits |= (move_mask_m256d(bitand_m256d(near, aligned)) as u32) << (4 * quarter);
+    }
+    bits
+}
 
 /// [`may_beat_portable`] in explicit SSE2 lanes (`safe_arch`'s safe wrappers), two points a
 /// register: the same IEEE operations in the same order, so the same bits. Left to
 /// LLVM, the scalar loop's lane masks were gathered into bits through shifts and ors
-/// (the bench's map: 0.48 → 0.43 ms).
+/// (the bench's map: 0.48 → 0.43 ms). On AVX2 builds the tests check it against the
+/// portable test too.
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[cfg_attr(all(target_feature = "avx2", not(test)), allow(dead_code))]
 #[inline(always)]
-fn may_beat(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best: f64) -> u32 {
+fn may_beat_sse(g: &Grid, t: usize, v: Point3, n: Point3, gamma: f64, best: f64) -> u32 {
     use safe_arch::{bitand_m128d, cmp_lt_mask_m128d, m128d, move_mask_m128d, set_splat_m128d};
     let splat = set_splat_m128d;
     let (vx, vy, vz) = (splat(v[0]), splat(v[1]), splat(v[2]));
@@ -592,8 +635,8 @@ mod tests {
         assert_eq!(vals[0], want);
     }
 
-    /// The SSE2 group test gives the portable one's bits, on random groups and on
-    /// near-ties of its distance test.
+    /// The group test in lanes (AVX2 or SSE2) gives the portable one's bits, on random
+    /// groups and on near-ties of its distance test.
     #[test]
     fn group_test_lanes_agree_with_the_portable_test() {
         let mut r = crate::rng::Rng::seed_from_u64(7);
@@ -609,7 +652,7 @@ mod tests {
             let l = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
             let n = [m[0] / l, m[1] / l, m[2] / l];
             let gamma = [0.0, 1.0, 2.5][r.below(3) as usize];
-            let t = r.below(61) as usize;
+            let t = r.below(64 - GROUP as u64 + 1) as usize;
             // Half of the time a best at the root of one point's squared distance:
             // near-ties of the strict `<` (exact ties where the root squares back).
             let best = if r.below(2) == 0 {
@@ -619,6 +662,8 @@ mod tests {
             };
             let bits = may_beat(&g, t, v, n, gamma, best);
             assert_eq!(bits, may_beat_portable(&g, t, v, n, gamma, best));
+            #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+            assert_eq!(bits, may_beat_sse(&g, t, v, n, gamma, best));
             set += bits.count_ones();
         }
         assert!(set > 1000, "the test must exercise set bits: {set}");
