@@ -262,81 +262,98 @@ impl ContactMap {
         // Each cell is skipped if a lower bound of its values reaches the best so far: the
         // distance to its bounding sphere, and, only when that does not suffice, the
         // distance times the direction factor at the largest |cos| the sphere allows.
-        for (ci, &(c, r)) in self.spheres.iter().enumerate() {
-            // Most cells are far: compare squares first (no square root), with a relative
-            // margin for rounding; the exact test follows.
-            let rho2 = dist2(c, v);
-            let reach = best + r;
-            if rho2 >= reach * reach * (1.0 + 1e-12) {
-                continue;
+        // Most cells are far: their squared distances are compared first, with a relative
+        // margin for rounding, against the first best (`best` only falls), for a chunk of
+        // cells at a time without branches (a branch a cell mispredicted on every few);
+        // the cells left are tested again with the current best, then exactly.
+        let best0 = best;
+        for chunk in (0..self.spheres.len()).step_by(SPHERE_CHUNK) {
+            let spheres = &self.spheres[chunk..(chunk + SPHERE_CHUNK).min(self.spheres.len())];
+            let mut near_cells = 0u64;
+            for (i, &(c, r)) in spheres.iter().enumerate() {
+                let reach = best0 + r;
+                // As the test below (a NaN would keep the cell).
+                let far = dist2(c, v) >= reach * reach * (1.0 + 1e-12);
+                near_cells |= u64::from(!far) << i;
             }
-            let rho = rho2.sqrt();
-            let near = rho - r;
-            if near >= best {
-                continue;
-            }
-            if near > 0.0 {
-                let dc = [c[0] - v[0], c[1] - v[1], c[2] - v[2]];
-                let cos_a = ((dc[0] * n[0] + dc[1] * n[1] + dc[2] * n[2]) / rho)
-                    .abs()
-                    .min(1.0);
-                let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-                let sin_b = r / rho;
-                let cos_b = (1.0 - sin_b * sin_b).max(0.0).sqrt();
-                // The sphere spans angles within asin(r/rho) of its centre direction.
-                let cos_max = if sin_a <= sin_b {
-                    1.0
-                } else {
-                    cos_a * cos_b + sin_a * sin_b
-                };
-                if near * exp_lower(gamma * (1.0 - cos_max.min(1.0))) >= best {
+            while near_cells != 0 {
+                let ci = chunk + near_cells.trailing_zeros() as usize;
+                near_cells &= near_cells - 1;
+                let (c, r) = self.spheres[ci];
+                let rho2 = dist2(c, v);
+                let reach = best + r;
+                if rho2 >= reach * reach * (1.0 + 1e-12) {
                     continue;
                 }
-            }
-            let cell = &g.cells[ci];
-            let (mut t0, cell_end) = (cell.start as usize, cell.end as usize);
-            while t0 < cell_end {
-                let t1 = (t0 + GROUP).min(cell_end);
-                // Which points may beat `best`, a group at a time without branches: about a
-                // quarter of a cell's points pass the distance test alone, a branch that
-                // mispredicted on every few points (most of the map's time).
-                // A cell's last group is tested whole where the sorted arrays run on (the
-                // following cell's points), and its bits cut to the cell.
-                let in_cell = (1u32 << (t1 - t0)) - 1;
-                let mut maybe = if grouped && t0 + GROUP <= g.len() {
-                    may_beat(g, t0, v, n, gamma, best) & in_cell
-                } else {
-                    in_cell
-                };
-                while maybe != 0 {
-                    let t = t0 + maybe.trailing_zeros() as usize;
-                    maybe &= maybe - 1;
-                    let h = g.point(t);
-                    let d2 = dist2(h, v);
-                    if d2 >= best * best {
+                let rho = rho2.sqrt();
+                let near = rho - r;
+                if near >= best {
+                    continue;
+                }
+                if near > 0.0 {
+                    let dc = [c[0] - v[0], c[1] - v[1], c[2] - v[2]];
+                    let cos_a = ((dc[0] * n[0] + dc[1] * n[1] + dc[2] * n[2]) / rho)
+                        .abs()
+                        .min(1.0);
+                    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+                    let sin_b = r / rho;
+                    let cos_b = (1.0 - sin_b * sin_b).max(0.0).sqrt();
+                    // The sphere spans angles within asin(r/rho) of its centre direction.
+                    let cos_max = if sin_a <= sin_b {
+                        1.0
+                    } else {
+                        cos_a * cos_b + sin_a * sin_b
+                    };
+                    if near * exp_lower(gamma * (1.0 - cos_max.min(1.0))) >= best {
                         continue;
-                    }
-                    let d = d2.sqrt();
-                    if d == 0.0 {
-                        return (0.0, t);
-                    }
-                    let dot = (h[0] - v[0]) * n[0] + (h[1] - v[1]) * n[1] + (h[2] - v[2]) * n[2];
-                    // e^x >= 1 + x first, which needs no division: d (1 + γ(1 − |dot|/d))
-                    // = (1 + γ) d − γ |dot| (lowered by a relative 10⁻¹² for rounding).
-                    if ((1.0 + gamma) * d - gamma * dot.abs()) * (1.0 - 1e-12) >= best {
-                        continue;
-                    }
-                    let x = gamma * (1.0 - (dot / d).abs().min(1.0));
-                    if d * exp_lower(x) >= best {
-                        continue;
-                    }
-                    let e = x.exp() * d;
-                    if e < best {
-                        best = e;
-                        best_at = t;
                     }
                 }
-                t0 = t1;
+                let cell = &g.cells[ci];
+                let (mut t0, cell_end) = (cell.start as usize, cell.end as usize);
+                while t0 < cell_end {
+                    let t1 = (t0 + GROUP).min(cell_end);
+                    // Which points may beat `best`, a group at a time without branches: about a
+                    // quarter of a cell's points pass the distance test alone, a branch that
+                    // mispredicted on every few points (most of the map's time).
+                    // A cell's last group is tested whole where the sorted arrays run on (the
+                    // following cell's points), and its bits cut to the cell.
+                    let in_cell = (1u32 << (t1 - t0)) - 1;
+                    let mut maybe = if grouped && t0 + GROUP <= g.len() {
+                        may_beat(g, t0, v, n, gamma, best) & in_cell
+                    } else {
+                        in_cell
+                    };
+                    while maybe != 0 {
+                        let t = t0 + maybe.trailing_zeros() as usize;
+                        maybe &= maybe - 1;
+                        let h = g.point(t);
+                        let d2 = dist2(h, v);
+                        if d2 >= best * best {
+                            continue;
+                        }
+                        let d = d2.sqrt();
+                        if d == 0.0 {
+                            return (0.0, t);
+                        }
+                        let dot =
+                            (h[0] - v[0]) * n[0] + (h[1] - v[1]) * n[1] + (h[2] - v[2]) * n[2];
+                        // e^x >= 1 + x first, which needs no division: d (1 + γ(1 − |dot|/d))
+                        // = (1 + γ) d − γ |dot| (lowered by a relative 10⁻¹² for rounding).
+                        if ((1.0 + gamma) * d - gamma * dot.abs()) * (1.0 - 1e-12) >= best {
+                            continue;
+                        }
+                        let x = gamma * (1.0 - (dot / d).abs().min(1.0));
+                        if d * exp_lower(x) >= best {
+                            continue;
+                        }
+                        let e = x.exp() * d;
+                        if e < best {
+                            best = e;
+                            best_at = t;
+                        }
+                    }
+                    t0 = t1;
+                }
             }
         }
         (best, best_at)
@@ -347,6 +364,9 @@ impl ContactMap {
         &self.values
     }
 }
+
+/// Cells whose bounding spheres are compared at once (bits of one mask).
+const SPHERE_CHUNK: usize = 64;
 
 /// Hand points tested at once before the exact evaluation: two AVX registers of f64 (the
 /// bench's map, median: 4 a group in SSE2 lanes 0.415–0.425 ms, in one AVX register
