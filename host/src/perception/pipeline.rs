@@ -118,9 +118,15 @@ impl DenoisePipeline {
     /// A pipeline with the filter parameters of `config` (validated).
     pub fn new(config: &PerceptionConfig) -> Result<Self, super::config::ConfigError> {
         config.validate()?;
+        // The radius stages run on the statistical filter's grid when its cells are at
+        // most the radius's cell (see `radius_stages`): a cloud whose cells would be a
+        // little larger gets that size.
+        let mut sor = StatisticalOutlierFilter::default();
+        let (ror, db) = (&config.ror, &config.dbscan);
+        sor.snap_cells_to((db.eps_m == ror.radius_m).then(|| cell_size(ror.radius_m)));
         Ok(Self {
             config: config.clone(),
-            sor: StatisticalOutlierFilter::default(),
+            sor,
             ror: RadiusOutlierFilter::default(),
             dbscan: Dbscan::default(),
             fps: FarthestPointSampler::default(),

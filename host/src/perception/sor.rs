@@ -33,9 +33,16 @@ use super::error::FilterError;
 use super::grid::Grid;
 use super::knn::{Knn, MeanDistance, knn_cell_size};
 
+/// How far above the snapping cell size a kNN cell is snapped down to it (see
+/// [`StatisticalOutlierFilter::snap_cells_to`]).
+const SNAP_ABOVE: f64 = 1.1;
+
 /// Reusable state of the statistical outlier filter.
 #[derive(Debug, Default, Clone)]
 pub struct StatisticalOutlierFilter {
+    /// A cell size (metres) the kNN cells are snapped down to from at most
+    /// [`SNAP_ABOVE`] times it (see [`Self::snap_cells_to`]).
+    snap_cell_m: Option<f64>,
     grid: Grid,
     probe: Grid,
     knn: Knn,
@@ -104,9 +111,24 @@ impl StatisticalOutlierFilter {
         }
     }
 
+    /// From now on, kNN cells a little larger than `cell_m` (up to [`SNAP_ABOVE`] times)
+    /// are made `cell_m` (`None`: never). Only speed depends on it: a caller that searches
+    /// radii on this filter's grid when its cells are at most `cell_m` (the pipeline's
+    /// radius stages) then does so for clouds just above that size too, for a statistical
+    /// filter a few per cent slower instead of a grid of its own.
+    pub(crate) fn snap_cells_to(&mut self, cell_m: Option<f64>) {
+        self.snap_cell_m = cell_m;
+    }
+
     /// The kNN grid of `points`, with a cell size for `k` neighbours.
     fn build_grid(&mut self, points: &[Point3], k: usize) -> Result<(), FilterError> {
-        let h = knn_cell_size(points, k, &mut self.probe);
+        let mut h = knn_cell_size(points, k, &mut self.probe);
+        if let Some(cell) = self.snap_cell_m
+            && h > cell
+            && h <= SNAP_ABOVE * cell
+        {
+            h = cell;
+        }
         self.grid.build(points, h)
     }
 
@@ -412,6 +434,31 @@ mod tests {
         pts.extend([[5.0, 5.0, 5.0]; 3]);
         let got = statistical_outlier_removal(&pts, 3, 10.0).unwrap();
         assert!(got.iter().all(|&i| i < 30));
+    }
+
+    #[test]
+    fn cells_snap_down_only_from_just_above_the_snapping_size() {
+        let mut r = crate::rng::Rng::seed_from_u64(3);
+        let pts: Vec<Point3> = (0..3000)
+            .map(|_| [r.next_f64() * 0.2, r.next_f64() * 0.2, 0.001 * r.normal()])
+            .collect();
+        let want = reference(&pts, 20, 2.0);
+        let mut f = StatisticalOutlierFilter::default();
+        assert_eq!(f.run(&pts, 20, 2.0).unwrap(), want);
+        let natural = f.grid().h;
+        for (cell, snapped) in [
+            (natural / 1.05, true),
+            (natural / 1.2, false),
+            (natural * 1.5, false),
+        ] {
+            f.snap_cells_to(Some(cell));
+            assert_eq!(f.run(&pts, 20, 2.0).unwrap(), want, "cell {cell}");
+            let expected = if snapped { cell } else { natural };
+            assert_eq!(f.grid().h, expected, "cell {cell}");
+        }
+        f.snap_cells_to(None);
+        f.run(&pts, 20, 2.0).unwrap();
+        assert_eq!(f.grid().h, natural);
     }
 
     #[test]

@@ -33,8 +33,10 @@ const BOUND_MARGIN: f64 = 1e-9;
 /// The first pass keeps squared distances up to `SLACK²` times the previous query's k-th.
 const SLACK: f64 = 1.2;
 /// Target point-weighted occupancy of a kNN cell, in units of k (tuned on the anchors: the
-/// block must usually hold the k nearest, and not many more points).
-const KNN_OCCUPANCY: f64 = 0.5;
+/// block must usually hold the k nearest, and not many more points; 0.55 made the
+/// pipeline's statistical filter about 5 % faster than 0.5 on both objects, 0.6 and more
+/// were slower on A).
+const KNN_OCCUPANCY: f64 = 0.55;
 /// Values moved one by one after the partition; beyond that, a quickselect.
 const FEW: usize = 8;
 
