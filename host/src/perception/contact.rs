@@ -272,7 +272,7 @@ impl ContactMap {
             let mut near_cells = 0u64;
             for (i, &(c, r)) in spheres.iter().enumerate() {
                 let reach = best0 + r;
-                // As the test below (a NaN would keep the cell).
+                // As in `sphere_may_beat` (a NaN would keep the cell).
                 let far = dist2(c, v) >= reach * reach * (1.0 + 1e-12);
                 near_cells |= u64::from(!far) << i;
             }
@@ -280,89 +280,119 @@ impl ContactMap {
                 let ci = chunk + near_cells.trailing_zeros() as usize;
                 near_cells &= near_cells - 1;
                 let (c, r) = self.spheres[ci];
-                let rho2 = dist2(c, v);
-                let reach = best + r;
-                if rho2 >= reach * reach * (1.0 + 1e-12) {
-                    continue;
-                }
-                let rho = rho2.sqrt();
-                let near = rho - r;
-                if near >= best {
-                    continue;
-                }
-                if near > 0.0 {
-                    let dc = [c[0] - v[0], c[1] - v[1], c[2] - v[2]];
-                    let cos_a = ((dc[0] * n[0] + dc[1] * n[1] + dc[2] * n[2]) / rho)
-                        .abs()
-                        .min(1.0);
-                    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-                    let sin_b = r / rho;
-                    let cos_b = (1.0 - sin_b * sin_b).max(0.0).sqrt();
-                    // The sphere spans angles within asin(r/rho) of its centre direction.
-                    let cos_max = if sin_a <= sin_b {
-                        1.0
-                    } else {
-                        cos_a * cos_b + sin_a * sin_b
-                    };
-                    if near * exp_lower(gamma * (1.0 - cos_max.min(1.0))) >= best {
-                        continue;
-                    }
-                }
-                let cell = &g.cells[ci];
-                let (mut t0, cell_end) = (cell.start as usize, cell.end as usize);
-                while t0 < cell_end {
-                    let t1 = (t0 + GROUP).min(cell_end);
-                    // Which points may beat `best`, a group at a time without branches: about a
-                    // quarter of a cell's points pass the distance test alone, a branch that
-                    // mispredicted on every few points (most of the map's time).
-                    // A cell's last group is tested whole where the sorted arrays run on (the
-                    // following cell's points), and its bits cut to the cell.
-                    let in_cell = (1u32 << (t1 - t0)) - 1;
-                    let mut maybe = if grouped && t0 + GROUP <= g.len() {
-                        may_beat(g, t0, v, n, gamma, best) & in_cell
-                    } else {
-                        in_cell
-                    };
-                    while maybe != 0 {
-                        let t = t0 + maybe.trailing_zeros() as usize;
-                        maybe &= maybe - 1;
-                        let h = g.point(t);
-                        let d2 = dist2(h, v);
-                        if d2 >= best * best {
-                            continue;
-                        }
-                        let d = d2.sqrt();
-                        if d == 0.0 {
-                            return (0.0, t);
-                        }
-                        let dot =
-                            (h[0] - v[0]) * n[0] + (h[1] - v[1]) * n[1] + (h[2] - v[2]) * n[2];
-                        // e^x >= 1 + x first, which needs no division: d (1 + γ(1 − |dot|/d))
-                        // = (1 + γ) d − γ |dot| (lowered by a relative 10⁻¹² for rounding).
-                        if ((1.0 + gamma) * d - gamma * dot.abs()) * (1.0 - 1e-12) >= best {
-                            continue;
-                        }
-                        let x = gamma * (1.0 - (dot / d).abs().min(1.0));
-                        if d * exp_lower(x) >= best {
-                            continue;
-                        }
-                        let e = x.exp() * d;
-                        if e < best {
-                            best = e;
-                            best_at = t;
-                        }
-                    }
-                    t0 = t1;
+                if sphere_may_beat(c, r, v, n, gamma, best)
+                    && let Some(t) =
+                        self.scan_cell(ci, v, n, gamma, grouped, (&mut best, &mut best_at))
+                {
+                    return (0.0, t);
                 }
             }
         }
         (best, best_at)
     }
 
+    /// Lowers `best` (a value and its hand point) to the aligned distances of hand cell
+    /// `ci`'s points below it; returns a point at `v` itself (distance 0) if there is one.
+    #[inline(always)]
+    fn scan_cell(
+        &self,
+        ci: usize,
+        v: Point3,
+        n: Point3,
+        gamma: f64,
+        grouped: bool,
+        (best, best_at): (&mut f64, &mut usize),
+    ) -> Option<usize> {
+        let g = &self.hand_grid;
+        let cell = &g.cells[ci];
+        let (mut t0, cell_end) = (cell.start as usize, cell.end as usize);
+        while t0 < cell_end {
+            let t1 = (t0 + GROUP).min(cell_end);
+            // Which points may beat `best`, a group at a time without branches: about a
+            // quarter of a cell's points pass the distance test alone, a branch that
+            // mispredicted on every few points (most of the map's time). A cell's last
+            // group is tested whole where the sorted arrays run on (the following cell's
+            // points), and its bits cut to the cell.
+            let in_cell = (1u32 << (t1 - t0)) - 1;
+            let mut maybe = if grouped && t0 + GROUP <= g.len() {
+                may_beat(g, t0, v, n, gamma, *best) & in_cell
+            } else {
+                in_cell
+            };
+            while maybe != 0 {
+                let t = t0 + maybe.trailing_zeros() as usize;
+                maybe &= maybe - 1;
+                let h = g.point(t);
+                let d2 = dist2(h, v);
+                if d2 >= *best * *best {
+                    continue;
+                }
+                let d = d2.sqrt();
+                if d == 0.0 {
+                    return Some(t);
+                }
+                let dot = (h[0] - v[0]) * n[0] + (h[1] - v[1]) * n[1] + (h[2] - v[2]) * n[2];
+                // e^x >= 1 + x first, which needs no division: d (1 + γ(1 − |dot|/d))
+                // = (1 + γ) d − γ |dot| (lowered by a relative 10⁻¹² for rounding).
+                if ((1.0 + gamma) * d - gamma * dot.abs()) * (1.0 - 1e-12) >= *best {
+                    continue;
+                }
+                let x = gamma * (1.0 - (dot / d).abs().min(1.0));
+                if d * exp_lower(x) >= *best {
+                    continue;
+                }
+                let e = x.exp() * d;
+                if e < *best {
+                    *best = e;
+                    *best_at = t;
+                }
+            }
+            t0 = t1;
+        }
+        None
+    }
+
     /// The values of the last [`Self::compute`].
     pub fn values(&self) -> &[f64] {
         &self.values
     }
+}
+
+/// Whether a hand cell whose points lie in the sphere (`c`, `r`) may hold an aligned
+/// distance to `v` (normal `n`) below `best`: its distance to the sphere first (squared,
+/// with a relative margin for rounding, then exactly), then that distance times the
+/// direction factor at the largest |cos| the sphere allows.
+#[inline(always)]
+fn sphere_may_beat(c: Point3, r: f64, v: Point3, n: Point3, gamma: f64, best: f64) -> bool {
+    let rho2 = dist2(c, v);
+    let reach = best + r;
+    if rho2 >= reach * reach * (1.0 + 1e-12) {
+        return false;
+    }
+    let rho = rho2.sqrt();
+    let near = rho - r;
+    if near >= best {
+        return false;
+    }
+    if near <= 0.0 {
+        return true;
+    }
+    let dc = [c[0] - v[0], c[1] - v[1], c[2] - v[2]];
+    let cos_a = ((dc[0] * n[0] + dc[1] * n[1] + dc[2] * n[2]) / rho)
+        .abs()
+        .min(1.0);
+    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+    let sin_b = r / rho;
+    let cos_b = (1.0 - sin_b * sin_b).max(0.0).sqrt();
+    // The sphere spans angles within asin(r/rho) of its centre direction.
+    let cos_max = if sin_a <= sin_b {
+        1.0
+    } else {
+        cos_a * cos_b + sin_a * sin_b
+    };
+    // Kept unless the bound is proven to reach `best` (a NaN keeps it).
+    let reached = near * exp_lower(gamma * (1.0 - cos_max.min(1.0))) >= best;
+    !reached
 }
 
 /// Cells whose bounding spheres are compared at once (bits of one mask).
