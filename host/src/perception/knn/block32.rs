@@ -20,6 +20,8 @@
 // build, so that the tests of an AVX2 build check the two against each other.
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 mod avx;
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+pub(super) mod lanes;
 mod run;
 #[cfg_attr(
     all(target_arch = "x86_64", target_feature = "avx2", not(test)),
@@ -149,6 +151,32 @@ fn eps_bound(l: f64) -> f64 {
     128.0 * f64::from(f32::EPSILON) * 0.5 * l * l
 }
 
+/// How far (metres, along each axis) from `origin` the points within `reach + 0.5` cells
+/// of the centre of cell `c` lie: that centre's offset from `origin` (0 when the origin is
+/// the centre itself) plus the reach; when the origin is the grid's centre (`rel` usable),
+/// the whole grid also lies within its half extent of it.
+fn within_around(grid: &Grid, rel: &Relative32, origin: Point3, c: [i64; 3], reach: f64) -> f64 {
+    let off = (0..3)
+        .map(|a| (grid.cell_lo(c[a], a) + 0.5 * grid.h - origin[a]).abs())
+        .fold(0.0, f64::max);
+    let within = off + (reach + 0.5) * grid.h;
+    if rel.usable {
+        within.min(rel.half_m)
+    } else {
+        within
+    }
+}
+
+/// The bound `l` of the error analyses for points within `within` (metres) of `origin`
+/// along each axis: up to the rounding of the points' cell assignment (relative 2⁻⁵³ of
+/// the grid's extent, at most 2²⁰ cells) and of the origin and `within` themselves, which
+/// the last term covers many times over. NaN or beyond [`MAX_REL`]: f32 cannot be used.
+fn half_extent_for(grid: &Grid, origin: Point3, within: f64) -> f64 {
+    let extent = (0..3).map(|a| grid.dims[a] as f64).fold(0.0, f64::max) * grid.h;
+    let mag = origin.iter().fold(0.0f64, |m, &v| m.max(v.abs()));
+    within * (1.0 + 1e-9) + 64.0 * f64::EPSILON * (mag + extent + grid.h)
+}
+
 /// Appends `xs − o` in f32.
 #[inline]
 fn push_rel(v: &mut Vec<f32>, xs: &[f64], o: f64) {
@@ -235,19 +263,9 @@ impl Block32 {
     }
 
     /// Sets the error bounds for points within `reach + 0.5` cells of the centre of cell
-    /// `c` along each axis. That centre is `off` from the origin (0 when the origin is the
-    /// centre itself); when the origin is the grid's centre (`rel` usable), the whole grid
-    /// also lies within its half extent of it.
+    /// `c` along each axis (see [`within_around`]).
     fn set_bound_around(&mut self, grid: &Grid, rel: &Relative32, c: [i64; 3], reach: f64) {
-        let off = (0..3)
-            .map(|a| (grid.cell_lo(c[a], a) + 0.5 * grid.h - self.origin[a]).abs())
-            .fold(0.0, f64::max);
-        let within = off + (reach + 0.5) * grid.h;
-        let within = if rel.usable {
-            within.min(rel.half_m)
-        } else {
-            within
-        };
+        let within = within_around(grid, rel, self.origin, c, reach);
         self.set_bound(grid, within);
     }
 
@@ -319,12 +337,7 @@ impl Block32 {
     /// Sets the error bounds for points within `within` (metres) of the origin along each
     /// axis.
     fn set_bound(&mut self, grid: &Grid, within: f64) {
-        // Up to the rounding of the points' cell assignment (relative 2⁻⁵³ of the grid's
-        // extent, at most 2²⁰ cells) and of the origin and `within` themselves, which the
-        // last term covers many times over.
-        let extent = (0..3).map(|a| grid.dims[a] as f64).fold(0.0, f64::max) * grid.h;
-        let mag = self.origin.iter().fold(0.0f64, |m, &v| m.max(v.abs()));
-        let l = within * (1.0 + 1e-9) + 64.0 * f64::EPSILON * (mag + extent + grid.h);
+        let l = half_extent_for(grid, self.origin, within);
         if l.is_nan() || l > MAX_REL {
             self.len = 0;
         }

@@ -18,6 +18,7 @@ mod block32;
 mod cell_boxes;
 mod fallback;
 mod gather;
+mod lane_groups;
 mod select;
 mod sums;
 
@@ -68,6 +69,8 @@ pub(crate) struct Knn {
     run: RunBlock,
     /// The grid's points in f32, which the sums' blocks copy.
     rel: Relative32,
+    /// The sums of the current run's queries, eight at a time (AVX2 builds).
+    lanes: lane_groups::LaneRun,
     boxes: CellBoxes,
     /// k-th distance (metres) of every sorted point found so far (infinite: not yet).
     kth_at: Vec<f64>,

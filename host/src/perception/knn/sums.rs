@@ -13,6 +13,10 @@
 //! proven bound. What that cannot prove either, clumps that counts cannot split and
 //! means too close to 0 to be told from 0 go through the exact search (error 0).
 //!
+//! On AVX2 builds most queries of small grids are first answered eight at a time, one
+//! query a lane ([`super::lane_groups`]), by the same counts, sums, proof and error bound
+//! (the lane sums round less: no lane total).
+//!
 //! Error bound. The block origin is the grid's centre when the blocks are copied from
 //! one f32 set (small grids), else the centre of the query's cell; either way `l` bounds
 //! every offset in the block, the block's own offset from the origin included. With
@@ -32,6 +36,7 @@
 //! `SURPLUS` subtractions (relative to the sum before them): `k + 23` roundings at most.
 
 use super::block32::Block32;
+use super::lane_groups::GroupOutcome;
 use super::{BOUND_MARGIN, Knn, block_bounds, guarantee2};
 use crate::perception::Point3;
 use crate::perception::grid::Grid;
@@ -41,13 +46,13 @@ const U32: f64 = 1.0 / 16_777_216.0;
 /// `2⁻⁵³`, the unit roundoff of f64.
 const U64: f64 = f64::EPSILON / 2.0;
 /// Count refinements of the threshold per query.
-const REFINE: usize = 16;
+pub(super) const REFINE: usize = 16;
 /// A threshold reached by at most this many more than k values is accepted.
 const SLOP: usize = 2;
 /// Beyond this many surplus values after the refinements, the query is searched exactly.
-const SURPLUS: usize = 8;
+pub(super) const SURPLUS: usize = 8;
 /// The first pass counts at these multiples of the previous k-th squared distance.
-const FIRST: [f32; 2] = [0.9, 1.25];
+pub(super) const FIRST: [f32; 2] = [0.9, 1.25];
 /// The first pass of an isolated point counts at these multiples of its proven bound of
 /// the k-th squared distance, which exceeds it by about 5–20 % on the anchors (far
 /// outliers: often a small clump, then a whole surface at nearly one distance, which
@@ -75,6 +80,7 @@ impl Knn {
         self.kth_at.resize(grid.len(), f64::INFINITY);
         self.deferred.clear();
         self.rel.build(grid);
+        self.lanes.reset();
         let margin = BOUND_MARGIN * grid.h;
         let mut prev: Option<(Point3, f64)> = None;
         // Small grids read every cell's block from its run's block (no copy per cell and
@@ -84,12 +90,20 @@ impl Knn {
         for (ci, cell) in grid.cells.iter().enumerate() {
             let c = cell.c;
             let block = block_bounds(grid, c, 1);
+            let (s0, s1) = (cell.start as usize, cell.end as usize);
+            if by_runs && ci >= run_end {
+                run_end = run_end_of(grid, ci);
+                self.run.gather(grid, &self.rel, ci, run_end);
+                self.lane_run(grid, ci, run_end, k, out);
+            }
+            if self.lanes.all_settled(s0, s1) {
+                // The groups proved every answer of the cell.
+                let last = s1 - 1;
+                prev = Some((grid.point(last), self.kth_at[last]));
+                continue;
+            }
             let mut spans_ready = !by_runs;
             let mut f32_ok = if by_runs {
-                if ci >= run_end {
-                    run_end = run_end_of(grid, ci);
-                    self.run.gather(grid, &self.rel, ci, run_end);
-                }
                 self.block_len = self.run.select_cell(grid, &self.rel, c);
                 self.block_len >= k && self.run.block.len() >= k
             } else {
@@ -97,33 +111,42 @@ impl Knn {
                 self.block_len >= k && self.gather32(grid, c)
             };
             let mut gathered = self.b32.generation();
-            for s in cell.start as usize..cell.end as usize {
+            for s in s0..s1 {
                 let q = grid.point(s);
                 let o = grid.orig[s] as usize;
                 // An upper bound of the k-th squared distance when the f32 answer was
                 // found but the block could not prove it (the exact search then starts
                 // from the wider block).
                 let mut known2 = None;
-                if f32_ok {
-                    let guess2 = prev.map_or(f64::INFINITY, |(_, kth)| kth * kth);
-                    let b = if by_runs {
-                        &mut self.run.block
-                    } else {
-                        &mut self.b32
-                    };
-                    if let Some((sum, kth, gross)) =
-                        Self::root_sum32(b, grid.h, q, k, guess2, FIRST)
-                    {
-                        let (m, kth_up, proven) =
-                            Self::proven_mean(b, q, k, (sum, kth, gross), block, margin);
-                        if proven {
-                            out[o] = m;
-                            self.kth_at[s] = kth_up;
-                            prev = Some((q, kth_up));
-                            continue;
-                        }
-                        known2 = Some(kth_up * kth_up);
+                match self.lanes.outcome(s) {
+                    GroupOutcome::Settled => {
+                        prev = Some((q, self.kth_at[s]));
+                        continue;
                     }
+                    GroupOutcome::Bound(b2) => known2 = Some(b2),
+                    GroupOutcome::None if f32_ok => {
+                        let guess2 = prev.map_or(f64::INFINITY, |(_, kth)| kth * kth);
+                        let b = if by_runs {
+                            &mut self.run.block
+                        } else {
+                            &mut self.b32
+                        };
+                        if let Some((sum, kth, gross)) =
+                            Self::root_sum32(b, grid.h, q, k, guess2, FIRST)
+                        {
+                            let l = b.half_extent();
+                            let (m, kth_up, proven) =
+                                Self::proven_mean(l, q, k, (sum, kth, gross), block, margin);
+                            if proven {
+                                out[o] = m;
+                                self.kth_at[s] = kth_up;
+                                prev = Some((q, kth_up));
+                                continue;
+                            }
+                            known2 = Some(kth_up * kth_up);
+                        }
+                    }
+                    GroupOutcome::None => {}
                 }
                 if let Some(b2) = known2
                     && let Some((m, kth_up)) = self.wide_mean(grid, q, c, k, b2)
@@ -184,22 +207,24 @@ impl Knn {
         let (sum, kth, gross) = Self::root_sum32(b, grid.h, q, k, bound2, FIRST)?;
         let block = block_bounds(grid, c, 2);
         let margin = BOUND_MARGIN * grid.h;
-        let (m, kth_up, proven) = Self::proven_mean(b, q, k, (sum, kth, gross), block, margin);
+        let l = b.half_extent();
+        let (m, kth_up, proven) = Self::proven_mean(l, q, k, (sum, kth, gross), block, margin);
         proven.then_some((m, kth_up))
     }
 
-    /// The bounded mean of an f32 sum `(sum, kth, gross)` over block `b`, an upper bound
+    /// The bounded mean of an f32 sum `(sum, kth, gross)` over a block whose offsets from
+    /// its origin are bounded by `l` (metres, [`Block32::half_extent`]), an upper bound
     /// of the k-th distance, and whether the answer is proven: the k nearest lie inside
     /// the block of metric bounds `block` (within `margin`) and the mean is told from 0.
-    fn proven_mean(
-        b: &Block32,
+    pub(super) fn proven_mean(
+        l: f64,
         q: Point3,
         k: usize,
         (sum, kth, gross): (f64, f64, f64),
         block: ([f64; 3], [f64; 3]),
         margin: f64,
     ) -> (MeanDistance, f64, bool) {
-        let m = Self::bounded_mean(b, k, sum, kth, gross);
+        let m = Self::bounded_mean(l, k, sum, kth, gross);
         let kth_up = (kth + m.err) * (1.0 + BOUND_MARGIN);
         let inside = kth_up * kth_up <= guarantee2(q, block.0, block.1, margin);
         (m, kth_up, inside && m.mean > m.err)
@@ -220,7 +245,7 @@ impl Knn {
             if self.b32.len() >= k
                 && let Some((sum, kth, gross)) =
                     Self::root_sum32(&mut self.b32, grid.h, q, k, bound2, FIRST_ISOLATED)
-                && let m = Self::bounded_mean(&self.b32, k, sum, kth, gross)
+                && let m = Self::bounded_mean(self.b32.half_extent(), k, sum, kth, gross)
                 && m.mean > m.err
             {
                 return m;
@@ -231,9 +256,9 @@ impl Knn {
         self.exact_mean(k)
     }
 
-    /// The mean of an f32 sum over the current block, with its error bound (module docs).
-    fn bounded_mean(b: &Block32, k: usize, sum: f64, kth: f64, gross: f64) -> MeanDistance {
-        let l = b.half_extent();
+    /// The mean of an f32 sum over a block whose offsets from its origin are bounded by `l`
+    /// (metres), with its error bound (module docs).
+    fn bounded_mean(l: f64, k: usize, sum: f64, kth: f64, gross: f64) -> MeanDistance {
         let e = 5.0 * U32 * (kth + l) * (1.0 + 1e-6);
         MeanDistance {
             mean: sum / k as f64,
@@ -399,7 +424,9 @@ mod tests {
         d[..k].iter().map(|v| v.sqrt()).sum::<f64>() / k as f64
     }
 
-    fn check(points: &[Point3], k: usize, h: f64) -> usize {
+    /// Checks every mean against brute force; returns the inexact ones and the ones the
+    /// groups of eight settled.
+    fn check(points: &[Point3], k: usize, h: f64) -> (usize, usize) {
         let mut g = Grid::default();
         g.build(points, h).unwrap();
         let mut knn = Knn::default();
@@ -425,7 +452,7 @@ mod tests {
             );
             inexact += usize::from(m.err > 0.0);
         }
-        inexact
+        (inexact, knn.lanes.settled)
     }
 
     #[test]
@@ -455,11 +482,42 @@ mod tests {
         for k in [1, 4, 20, 30] {
             let tuned = knn_cell_size(&pts, k, &mut probe);
             for h in [tuned, 0.003, 0.02] {
-                let inexact = check(&pts, k, h);
+                let (inexact, _) = check(&pts, k, h);
                 if h == tuned && k > 1 {
                     assert!(inexact > pts.len() / 2, "k {k} h {h}: the f32 path ran");
                 }
             }
+        }
+    }
+
+    /// An object-sized cloud (a small grid, read run by run): a noisy sphere shell, a few
+    /// near outliers, duplicates and a dense clump. On AVX2 builds most of its queries
+    /// are answered eight at a time, and every answer stays within its bound.
+    #[test]
+    fn small_grids_answer_most_queries_in_groups_of_eight() {
+        let mut r = crate::rng::Rng::seed_from_u64(8);
+        let mut pts: Vec<Point3> = (0..3000)
+            .map(|_| {
+                let v = [r.normal(), r.normal(), r.normal()];
+                let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-9);
+                std::array::from_fn(|a| 0.5 + 0.04 * v[a] / n + 0.002 * r.normal())
+            })
+            .collect();
+        pts.extend((0..30).map(|_| [0.0; 3].map(|_: f64| 0.42 + 0.16 * r.next_f64())));
+        for _ in 0..25 {
+            pts.push(pts[11]);
+        }
+        pts.extend((0..40).map(|_| [0.54 + 1e-5 * r.normal(), 0.5, 0.5 + 1e-5 * r.normal()]));
+        let lanes = cfg!(all(target_arch = "x86_64", target_feature = "avx2"));
+        let mut probe = Grid::default();
+        for k in [1, 4, 20, 30] {
+            let h = knn_cell_size(&pts, k, &mut probe);
+            let (_, grouped) = check(&pts, k, h);
+            // (For k = 1 the cells are too small for the grid to be read run by run.)
+            if k > 1 {
+                assert_eq!(grouped > pts.len() / 2, lanes, "k {k} h {h}: {grouped}");
+            }
+            check(&pts, k, 1.7 * h);
         }
     }
 

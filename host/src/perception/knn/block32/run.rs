@@ -23,6 +23,8 @@
 //! The error bound covers them: it is taken out to the last column the window reaches.
 
 use super::{Block32, CELL_COPY, Relative32, WIDE};
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+use super::{MAX_REL, half_extent_for, within_around};
 use crate::perception::grid::Grid;
 
 /// Rows (y, z) around a run: 3 × 3.
@@ -89,6 +91,39 @@ impl RunBlock {
             // Padding: f32::MAX coordinates give an infinite distance.
             v[at..].fill(f32::MAX);
         }
+    }
+
+    /// The window of the run's cells at x `c[0] ..= x_last` (one row, so `c` gives y and z):
+    /// the union of their 3×3×3 blocks, real points only, as f32 coordinates relative to
+    /// [`Self::origin`], and the bound `l` (metres) of every point's offset from it along
+    /// each axis; `None` where f32 cannot be used.
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    pub fn group_window(
+        &self,
+        grid: &Grid,
+        rel: &Relative32,
+        c: [i64; 3],
+        x_last: i64,
+    ) -> Option<([&[f32]; 3], f64)> {
+        let j = (c[0] - 1 - self.x_first) as usize;
+        let j_end = (x_last + 2 - self.x_first) as usize;
+        let (s, e) = (*self.cols.get(j)? as usize, *self.cols.get(j_end)? as usize);
+        // Every point lies within `x_last − c[0] + 1.5` cells of the centre of `c` along x,
+        // and 1.5 along y and z.
+        let o = self.block.origin;
+        let within = within_around(grid, rel, o, c, (x_last - c[0] + 1) as f64);
+        let l = half_extent_for(grid, o, within);
+        if l.is_nan() || l > MAX_REL {
+            return None;
+        }
+        let b = &self.block;
+        Some(([&b.x[s..e], &b.y[s..e], &b.z[s..e]], l))
+    }
+
+    /// The origin of the run's coordinates (the grid's centre).
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    pub fn origin(&self) -> crate::perception::Point3 {
+        self.block.origin
     }
 
     /// Makes the window of cell `c` (a cell of the gathered run) current and returns the
