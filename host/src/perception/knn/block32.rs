@@ -20,7 +20,11 @@
 // build, so that the tests of an AVX2 build check the two against each other.
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 mod avx;
-#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
 pub(super) mod lanes;
 mod run;
 #[cfg_attr(

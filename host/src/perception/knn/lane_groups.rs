@@ -1,5 +1,5 @@
-//! The k-nearest sums of a whole run of cells, eight queries at a time (AVX2 builds; the
-//! kernel is `block32/lanes.rs`).
+//! The k-nearest sums of a whole run of cells, eight queries at a time (AVX2 and FMA
+//! builds; the kernel is `block32/lanes.rs`).
 //!
 //! When a run's block is gathered, its queries (the sorted points of its cells, in order)
 //! are taken in groups of eight consecutive ones. A group's candidates are the window of
@@ -14,12 +14,20 @@
 //! On the anchors the groups settle 98 % of the queries, and the statistical filter in the
 //! pipeline takes 1.52-1.55 ms on A instead of 1.68-1.72 (docs/perception.md, round 15).
 //!
-//! Elsewhere (builds without AVX2) no group is run and every query takes the per-query
+//! Elsewhere (builds without AVX2 and FMA) no group is run and every query takes the per-query
 //! path.
 
-#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
 use super::block32::lanes::{LaneScratch, QUERIES, group_sums};
-#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
 use super::{BOUND_MARGIN, block_bounds};
 use super::{Knn, MeanDistance};
 use crate::perception::grid::Grid;
@@ -27,8 +35,12 @@ use crate::perception::grid::Grid;
 /// What a query's group found.
 #[derive(Debug, Default, Clone, Copy, PartialEq)]
 #[cfg_attr(
-    not(all(target_arch = "x86_64", target_feature = "avx2")),
-    allow(dead_code, reason = "no group runs without AVX2")
+    not(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    )),
+    allow(dead_code, reason = "no group runs without AVX2 and FMA")
 )]
 pub(super) enum GroupOutcome {
     /// No answer (no group ran, or its lane could not settle): the per-query path.
@@ -44,13 +56,21 @@ pub(super) enum GroupOutcome {
 /// The outcomes of the current run's queries and the kernel's buffers.
 #[derive(Debug, Default, Clone)]
 pub(super) struct LaneRun {
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
     scratch: LaneScratch,
     /// Per query of the run (its sorted position minus `start`).
     outcomes: Vec<GroupOutcome>,
     start: usize,
     /// Each lane's guess of the k-th squared distance: its query's in the last group.
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
     guess: [f32; QUERIES],
     /// Queries settled since the last [`Self::reset`] (for the tests).
     pub settled: usize,
@@ -62,7 +82,11 @@ impl LaneRun {
         self.outcomes.clear();
         self.start = 0;
         self.settled = 0;
-        #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+        #[cfg(all(
+            target_arch = "x86_64",
+            target_feature = "avx2",
+            target_feature = "fma"
+        ))]
         {
             self.guess = [0.0; QUERIES];
         }
@@ -93,7 +117,11 @@ impl Knn {
     /// Answers the queries of the run of cells `grid.cells[first..end]`, whose block
     /// `self.run` holds, in groups of eight (see the module docs): a proven answer goes
     /// to `out` (and `kth_at`) at once.
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
     pub(super) fn lane_run(
         &mut self,
         grid: &Grid,
@@ -175,8 +203,12 @@ impl Knn {
         }
     }
 
-    /// Without AVX2 no group is run: every query takes the per-query path.
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+    /// Without AVX2 and FMA no group is run: every query takes the per-query path.
+    #[cfg(not(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    )))]
     pub(super) fn lane_run(
         &mut self,
         _grid: &Grid,

@@ -69,7 +69,7 @@ pub(crate) struct Knn {
     run: RunBlock,
     /// The grid's points in f32, which the sums' blocks copy.
     rel: Relative32,
-    /// The sums of the current run's queries, eight at a time (AVX2 builds).
+    /// The sums of the current run's queries, eight at a time (AVX2 and FMA builds).
     lanes: lane_groups::LaneRun,
     boxes: CellBoxes,
     /// k-th distance (metres) of every sorted point found so far (infinite: not yet).

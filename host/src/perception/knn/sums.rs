@@ -13,9 +13,9 @@
 //! proven bound. What that cannot prove either, clumps that counts cannot split and
 //! means too close to 0 to be told from 0 go through the exact search (error 0).
 //!
-//! On AVX2 builds most queries of small grids are first answered eight at a time, one
-//! query a lane ([`super::lane_groups`]), by the same counts, sums, proof and error bound
-//! (the lane sums round less: no lane total).
+//! On AVX2 (and FMA) builds most queries of small grids are first answered eight at a
+//! time, one query a lane ([`super::lane_groups`]), by the same counts, sums, proof and
+//! error bound (the lane distances and sums round less: fused squares, no lane total).
 //!
 //! Error bound. The block origin is the grid's centre when the blocks are copied from
 //! one f32 set (small grids), else the centre of the query's cell; either way `l` bounds
@@ -491,7 +491,7 @@ mod tests {
     }
 
     /// An object-sized cloud (a small grid, read run by run): a noisy sphere shell, a few
-    /// near outliers, duplicates and a dense clump. On AVX2 builds most of its queries
+    /// near outliers, duplicates and a dense clump. On AVX2 (and FMA) builds most of its queries
     /// are answered eight at a time, and every answer stays within its bound.
     #[test]
     fn small_grids_answer_most_queries_in_groups_of_eight() {
@@ -508,7 +508,11 @@ mod tests {
             pts.push(pts[11]);
         }
         pts.extend((0..40).map(|_| [0.54 + 1e-5 * r.normal(), 0.5, 0.5 + 1e-5 * r.normal()]));
-        let lanes = cfg!(all(target_arch = "x86_64", target_feature = "avx2"));
+        let lanes = cfg!(all(
+            target_arch = "x86_64",
+            target_feature = "avx2",
+            target_feature = "fma"
+        ));
         let mut probe = Grid::default();
         for k in [1, 4, 20, 30] {
             let h = knn_cell_size(&pts, k, &mut probe);

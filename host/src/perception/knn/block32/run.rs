@@ -23,7 +23,11 @@
 //! The error bound covers them: it is taken out to the last column the window reaches.
 
 use super::{Block32, CELL_COPY, Relative32, WIDE};
-#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
 use super::{MAX_REL, half_extent_for, within_around};
 use crate::perception::grid::Grid;
 
@@ -97,7 +101,11 @@ impl RunBlock {
     /// the union of their 3×3×3 blocks, real points only, as f32 coordinates relative to
     /// [`Self::origin`], and the bound `l` (metres) of every point's offset from it along
     /// each axis; `None` where f32 cannot be used.
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
     pub fn group_window(
         &self,
         grid: &Grid,
@@ -121,7 +129,11 @@ impl RunBlock {
     }
 
     /// The origin of the run's coordinates (the grid's centre).
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
     pub fn origin(&self) -> crate::perception::Point3 {
         self.block.origin
     }
