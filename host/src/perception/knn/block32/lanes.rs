@@ -42,7 +42,7 @@ pub(in crate::perception::knn) const QUERIES: usize = 8;
 /// (each further count pass costs all eight lanes; a surplus of one needs no pass).
 const SLOP: usize = 1;
 /// The rows kept for the refinements are those within this multiple of the largest
-/// lane's guess of some query (on the anchors: about 85 of 156 rows, and 95 % of the
+/// lane's guess of some query (on the anchors: about 80 of 160 rows, and 91 % of the
 /// groups keep every lane's k nearest; 1.25-1.6 gave the same times).
 const KEEP: f32 = 1.4;
 
