@@ -335,6 +335,26 @@ pub(super) fn lattice(n: [usize; 3], step: f64) -> Vec<Point3> {
     pts
 }
 
+/// `n` seeded points on a sphere shell of `radius` around `(c, c, c)`, with Gaussian
+/// noise of `noise` metres per axis (tests: an object-sized surface whose grid is read
+/// run by run).
+#[cfg(test)]
+pub(super) fn shell(
+    r: &mut crate::rng::Rng,
+    n: usize,
+    c: f64,
+    radius: f64,
+    noise: f64,
+) -> Vec<Point3> {
+    (0..n)
+        .map(|_| {
+            let v = [r.normal(), r.normal(), r.normal()];
+            let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-9);
+            std::array::from_fn(|a| c + radius * v[a] / len + noise * r.normal())
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

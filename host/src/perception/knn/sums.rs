@@ -491,18 +491,12 @@ mod tests {
     }
 
     /// An object-sized cloud (a small grid, read run by run): a noisy sphere shell, a few
-    /// near outliers, duplicates and a dense clump. On AVX2 (and FMA) builds most of its queries
-    /// are answered eight at a time, and every answer stays within its bound.
+    /// near outliers, duplicates and a dense clump. On AVX2 (and FMA) builds most of its
+    /// queries are answered eight at a time, and every answer stays within its bound.
     #[test]
     fn small_grids_answer_most_queries_in_groups_of_eight() {
         let mut r = crate::rng::Rng::seed_from_u64(8);
-        let mut pts: Vec<Point3> = (0..3000)
-            .map(|_| {
-                let v = [r.normal(), r.normal(), r.normal()];
-                let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-9);
-                std::array::from_fn(|a| 0.5 + 0.04 * v[a] / n + 0.002 * r.normal())
-            })
-            .collect();
+        let mut pts = super::super::shell(&mut r, 3000, 0.5, 0.04, 0.002);
         pts.extend((0..30).map(|_| [0.0; 3].map(|_: f64| 0.42 + 0.16 * r.next_f64())));
         for _ in 0..25 {
             pts.push(pts[11]);

@@ -186,13 +186,7 @@ mod tests {
     fn every_cell_window_holds_exactly_its_block_then_farther_points_or_padding() {
         let mut r = crate::rng::Rng::seed_from_u64(11);
         // A noisy sphere shell (runs of several cells) and a few scattered points.
-        let mut pts: Vec<Point3> = (0..3000)
-            .map(|_| {
-                let v = [r.normal(), r.normal(), r.normal()];
-                let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-9);
-                std::array::from_fn(|a| 0.4 + 0.05 * v[a] / n + 0.001 * r.normal())
-            })
-            .collect();
+        let mut pts = crate::perception::knn::shell(&mut r, 3000, 0.4, 0.05, 0.001);
         pts.extend((0..20).map(|_| [0.35 + 0.1 * r.next_f64(), 0.4, 0.45]));
         let runs = check_windows(&pts, 0.008);
         assert!(runs.0 < runs.1, "some runs have several cells");
