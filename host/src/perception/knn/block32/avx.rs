@@ -142,7 +142,7 @@ fn steps(b: &Block32) -> std::slice::ChunksExact<'_, [f32; AVX]> {
 }
 
 #[inline(always)]
-fn splat(v: f32) -> m256 {
+pub(super) fn splat(v: f32) -> m256 {
     set_splat_m256(v)
 }
 
@@ -154,7 +154,7 @@ fn load(ds: &[[f32; AVX]]) -> [m256; REGS] {
 
 /// All ones in the lanes of `d` at most `t` (false for NaN, as `<=`).
 #[inline(always)]
-fn at_most(d: m256, t: m256) -> m256 {
+pub(super) fn at_most(d: m256, t: m256) -> m256 {
     cmp_op_mask_m256::<{ cmp_op!(LessEqualOrdered) }>(d, t)
 }
 
@@ -167,7 +167,7 @@ fn lanes_max(v: m256) -> f32 {
 
 /// The eight f32 lanes as f64, low four and high four.
 #[inline(always)]
-fn widen(v: m256) -> (m256d, m256d) {
+pub(super) fn widen(v: m256) -> (m256d, m256d) {
     (
         convert_to_m256d_from_m128(extract_m128_from_m256::<0>(v)),
         convert_to_m256d_from_m128(extract_m128_from_m256::<1>(v)),

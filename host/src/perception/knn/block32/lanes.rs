@@ -28,12 +28,12 @@
 use safe_arch::{
     add_i32_m256i, add_m256, add_m256d, bitand_m256, bitandnot_m256, bitor_m256, bitxor_m256,
     blend_varying_m256, cast_to_m256i_from_m256, cmp_op, cmp_op_mask_m256,
-    convert_to_m256_from_i32_m256i, convert_to_m256d_from_m128, div_m256, extract_m128_from_m256,
-    fused_mul_add_m256, load_unaligned_m256, m256, m256d, m256i, max_m256, move_mask_m256,
-    mul_m256, set_splat_m256, sqrt_m256, store_unaligned_m256, sub_i32_m256i, sub_m256,
+    convert_to_m256_from_i32_m256i, div_m256, fused_mul_add_m256, load_unaligned_m256, m256, m256i,
+    max_m256, move_mask_m256, mul_m256, sqrt_m256, store_unaligned_m256, sub_i32_m256i, sub_m256,
     zeroed_m256, zeroed_m256d, zeroed_m256i,
 };
 
+use super::avx::{at_most, splat, widen};
 use crate::perception::knn::sums::{FIRST, REFINE, SURPLUS};
 
 /// Queries per group: the lanes of one AVX register of f32.
@@ -349,19 +349,8 @@ fn column_count_equal(d: &[Row], l: usize, v: f32) -> usize {
 }
 
 #[inline(always)]
-fn splat(v: f32) -> m256 {
-    set_splat_m256(v)
-}
-
-#[inline(always)]
 fn mask_i(m: m256) -> m256i {
     cast_to_m256i_from_m256(m)
-}
-
-/// All ones in the lanes of `d` at most `t` (false for NaN, as `<=`).
-#[inline(always)]
-fn at_most(d: m256, t: m256) -> m256 {
-    cmp_op_mask_m256::<{ cmp_op!(LessEqualOrdered) }>(d, t)
 }
 
 #[inline(always)]
@@ -383,15 +372,6 @@ fn lt(a: m256, b: m256) -> m256 {
 #[inline(always)]
 fn inside(v: m256, lo: m256, hi: m256) -> m256 {
     bitand_m256(gt(v, lo), lt(v, hi))
-}
-
-/// The eight f32 lanes as f64, low four and high four.
-#[inline(always)]
-fn widen(v: m256) -> (m256d, m256d) {
-    (
-        convert_to_m256d_from_m128(extract_m128_from_m256::<0>(v)),
-        convert_to_m256d_from_m128(extract_m128_from_m256::<1>(v)),
-    )
 }
 
 #[cfg(test)]
