@@ -317,15 +317,18 @@ impl FarthestPointSampler {
         let n_groups = points.len().div_ceil(LEAF * GROUP);
         let n_leaves = n_groups * GROUP;
         // Filled in place (a leaf built on the stack and pushed would be copied: five
-        // 256-byte arrays per leaf).
+        // 256-byte arrays per leaf). The leaves of points are written whole below, so
+        // only the padding leaves after them are set here: clearing every array first
+        // wrote about 290 KB a frame (8192 points) that was overwritten at once.
+        let real = points.len().div_ceil(LEAF);
         for v in [&mut self.xs, &mut self.ys, &mut self.zs] {
-            v.clear();
             v.resize(n_leaves, [0.0; LEAF]);
+            v[real..].fill([0.0; LEAF]);
         }
-        self.md.clear();
         self.md.resize(n_leaves, [f64::NEG_INFINITY; LEAF]);
-        self.orig.clear();
+        self.md[real..].fill([f64::NEG_INFINITY; LEAF]);
         self.orig.resize(n_leaves, [u32::MAX; LEAF]);
+        self.orig[real..].fill([u32::MAX; LEAF]);
         self.leaves.clear();
         self.leaves.resize(n_groups, EMPTY_LEAVES);
         for (li, chunk) in self.perm.chunks(LEAF).enumerate() {
@@ -338,8 +341,11 @@ impl FarthestPointSampler {
             for s in chunk.len()..LEAF {
                 (x[s], y[s], z[s]) = (x[0], y[0], z[0]);
             }
-            self.md[li][..chunk.len()].fill(f64::INFINITY);
-            self.orig[li][..chunk.len()].copy_from_slice(chunk);
+            let (md, orig) = (&mut self.md[li], &mut self.orig[li]);
+            md[..chunk.len()].fill(f64::INFINITY);
+            md[chunk.len()..].fill(f64::NEG_INFINITY);
+            orig[..chunk.len()].copy_from_slice(chunk);
+            orig[chunk.len()..].fill(u32::MAX);
             let (g, j) = (li / GROUP, li % GROUP);
             let boxes = &mut self.leaves[g];
             for (a, v) in [&*x, &*y, &*z].into_iter().enumerate() {
@@ -513,6 +519,38 @@ mod tests {
                 fps_indices(&pts, n, start).unwrap(),
                 reference(&pts, n, start)
             );
+        }
+    }
+
+    /// One sampler over clouds of falling and rising sizes: after each build every slot
+    /// of a point holds +inf and its index, every padding slot (the tail of the last
+    /// leaf, and the leaves after it) -inf and `u32::MAX`, whatever the last cloud left
+    /// there; and the picks are the plain algorithm's.
+    #[test]
+    fn a_reused_sampler_keeps_nothing_of_the_last_cloud() {
+        let mut r = crate::rng::Rng::seed_from_u64(35);
+        let mut f = FarthestPointSampler::default();
+        let mut got = Vec::new();
+        for n in [3000, 517, 1, 260, 2999, 16, 3000] {
+            let pts: Vec<Point3> = (0..n)
+                .map(|_| [r.next_f64(), r.next_f64(), r.normal() * 0.01])
+                .collect();
+            f.build(&pts, None).unwrap();
+            let mut seen = vec![false; n];
+            for (md, orig) in f.md.iter().zip(&f.orig) {
+                for (&m, &o) in md.iter().zip(orig) {
+                    if o == u32::MAX {
+                        assert_eq!(m, f64::NEG_INFINITY, "{n} points: a padding slot");
+                    } else {
+                        assert_eq!(m, f64::INFINITY, "{n} points: a point's slot");
+                        assert!(!std::mem::replace(&mut seen[o as usize], true));
+                    }
+                }
+            }
+            assert!(seen.iter().all(|&s| s), "{n} points: each in one slot");
+            let m = n.min(300);
+            f.sample_into(&pts, m, n / 2, &mut got).unwrap();
+            assert_eq!(got, reference(&pts, m, n / 2), "{n} points");
         }
     }
 
