@@ -78,6 +78,10 @@ pub(in crate::perception::knn) struct LaneSums {
 /// by axis; unused lanes repeat a query) over the candidates `xs, ys, zs` (real points
 /// only, no padding). `guess2` estimates each lane's k-th squared distance (finite and
 /// positive); the first pass counts at the multiples [`FIRST`] of it.
+///
+/// Kept out of line: where LLVM inlined it into the run loop (a build that differed only
+/// in the FPS code), the statistical filter ran 15 % slower.
+#[inline(never)]
 pub(in crate::perception::knn) fn group_sums(
     s: &mut LaneScratch,
     (xs, ys, zs): (&[f32], &[f32], &[f32]),
