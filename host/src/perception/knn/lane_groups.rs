@@ -122,6 +122,10 @@ impl Knn {
         target_feature = "avx2",
         target_feature = "fma"
     ))]
+    // Out of line, as the run gather: the per-cell loop around them is 20 KB of code
+    // (measured 1-2 % faster), and pinning what is inlined keeps unrelated changes from
+    // flipping it (round 16: such a flip of the kernel cost 15 %).
+    #[inline(never)]
     pub(super) fn lane_run(
         &mut self,
         grid: &Grid,

@@ -50,6 +50,8 @@ pub(in crate::perception::knn) struct RunBlock {
 impl RunBlock {
     /// Gathers the run of cells `grid.cells[first..end]` (consecutive x, one row), from
     /// `rel` (which must be usable).
+    // Out of line, like the groups' run (`lane_groups.rs`): measured 1-2 % faster.
+    #[inline(never)]
     pub fn gather(&mut self, grid: &Grid, rel: &Relative32, first: usize, end: usize) {
         let (c0, x_last) = (grid.cells[first].c, grid.cells[end - 1].c[0] + 1);
         self.x_first = c0[0] - 1;
