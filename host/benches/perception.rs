@@ -6,7 +6,9 @@
 //! reference is measured in the same run by `perception_reference.py` when a Python with
 //! open3d and fpsample is found (`DEXMULTI_REF_PYTHON`, else `<workspace>/.venv/bin/python`);
 //! otherwise the figures of `perception_anchor.json` are used, and the printout says so.
-//! Ratios are reference time / our time. The identity of SOR, ROR, DBSCAN and FPS with
+//! The whole pipeline is timed in turns with Open3D's (the script's `--serve` mode), so
+//! that outside load falls on both sides of its ratio alike; the time Open3D took alone,
+//! before our runs, is printed beside it. Ratios are reference time / our time. The identity of SOR, ROR, DBSCAN and FPS with
 //! Open3D is checked on the anchor intermediates and, with the live reference, on harder
 //! inputs.
 
@@ -18,8 +20,9 @@
 )]
 
 use std::collections::BTreeMap;
+use std::io::{BufRead as _, BufReader, Write as _};
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
@@ -107,8 +110,12 @@ fn python() -> Option<PathBuf> {
     venv.is_file().then_some(venv)
 }
 
+fn reference_script() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("benches/perception_reference.py")
+}
+
 fn reference(data: &Path, out_dir: &Path) -> Reference {
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("benches/perception_reference.py");
+    let script = reference_script();
     if let Some(py) = python() {
         println!(
             "running the reference ({} {}) ...",
@@ -237,8 +244,9 @@ fn time_pipeline(
     Ok((t, stages.join(", ")))
 }
 
-/// Timed jobs per object: pipeline, SOR, ROR, DBSCAN, FPS of the clean cloud, FPS 8192.
-const JOBS_PER_OBJECT: usize = 6;
+/// Timed jobs per object in `in_turns`: SOR, ROR, DBSCAN, FPS of the clean cloud, FPS
+/// 8192 (the pipeline takes turns with Open3D's instead, see `pipelines_in_turns`).
+const JOBS_PER_OBJECT: usize = 5;
 
 /// One object's anchor clouds, and the statistical filter's output (ROR's input).
 struct Object {
@@ -267,7 +275,6 @@ impl Object {
 
 /// The state each object's timed jobs own.
 struct Filters {
-    pipe: DenoisePipeline,
     sor: StatisticalOutlierFilter,
     ror: RadiusOutlierFilter,
     db: Dbscan,
@@ -276,15 +283,14 @@ struct Filters {
 }
 
 impl Filters {
-    fn new(cfg: &PerceptionConfig) -> Result<Self> {
-        Ok(Self {
-            pipe: DenoisePipeline::new(cfg)?,
+    fn new() -> Self {
+        Self {
             sor: StatisticalOutlierFilter::default(),
             ror: RadiusOutlierFilter::default(),
             db: Dbscan::default(),
             fps: FarthestPointSampler::default(),
             fps8: FarthestPointSampler::default(),
-        })
+        }
     }
 }
 
@@ -316,6 +322,149 @@ fn in_turns(jobs: &mut [Box<dyn FnMut() + '_>], blocks: usize) -> Vec<(f64, f64)
             (t[t.len() / 2], t[0])
         })
         .collect()
+}
+
+/// The reference's `--serve` mode: Open3D's whole pipeline, timed on request between our
+/// own runs (the protocol is in `perception_reference.py`).
+struct Open3dPipelines {
+    child: Child,
+    stdin: ChildStdin,
+    stdout: BufReader<ChildStdout>,
+}
+
+impl Open3dPipelines {
+    /// Starts the server and waits until it has loaded Open3D and the clouds.
+    fn start(py: &Path, script: &Path, data: &Path) -> Result<Self> {
+        let mut child = Command::new(py)
+            .arg(script)
+            .arg("--serve")
+            .arg(data)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .with_context(|| format!("starting {} --serve", script.display()))?;
+        let (Some(stdin), Some(stdout)) = (child.stdin.take(), child.stdout.take()) else {
+            bail!("the server's pipes were not opened");
+        };
+        let mut server = Self {
+            child,
+            stdin,
+            stdout: BufReader::new(stdout),
+        };
+        let ready = server.answer()?;
+        if ready.trim() != "ready" {
+            bail!("the server answered {ready:?} instead of \"ready\"");
+        }
+        Ok(server)
+    }
+
+    fn answer(&mut self) -> Result<String> {
+        let mut line = String::new();
+        if self.stdout.read_line(&mut line)? == 0 {
+            bail!("the server closed its output");
+        }
+        Ok(line)
+    }
+
+    /// Open3D's pipeline on object `o`: `warm` untimed runs, then the times (ms) of `timed`.
+    fn times(&mut self, o: &str, warm: usize, timed: usize) -> Result<Vec<f64>> {
+        writeln!(self.stdin, "pipeline {o} {warm} {timed}")?;
+        self.stdin.flush()?;
+        let line = self.answer()?;
+        let mut words = line.split_whitespace();
+        if words.next() != Some("times") {
+            bail!("the server answered {:?}", line.trim());
+        }
+        let t = words
+            .map(str::parse)
+            .collect::<Result<Vec<f64>, _>>()
+            .with_context(|| format!("parsing {:?}", line.trim()))?;
+        if t.len() != timed {
+            bail!("asked for {timed} times, got {}", t.len());
+        }
+        Ok(t)
+    }
+}
+
+impl Drop for Open3dPipelines {
+    fn drop(&mut self) {
+        writeln!(self.stdin, "quit").ok();
+        self.child.wait().ok();
+    }
+}
+
+/// One object's pipeline as measured by `pipelines_in_turns`.
+struct PipelineTimes {
+    /// Our median and minimum (ms).
+    ours: (f64, f64),
+    /// Each stage's minimum inside our pipeline (ms).
+    stage_min: [f64; STAGES.len()],
+    /// Open3D's median and minimum (ms), when its server ran through every round.
+    open3d: Option<(f64, f64)>,
+}
+
+/// Our pipeline and Open3D's on each object, taking turns round by round so that both are
+/// measured under the same load. A burst of another process's work on this shared machine
+/// otherwise fell on one side only: in runs where it moved our median 0.25-1.7 ms above
+/// its minimum, Open3D's separate measurement had run undisturbed, so the ratio reported
+/// the burst and not the code. The machine's slow spells (1.4-1.5× on both sides) last
+/// from tens of milliseconds to seconds, so the turns are short: each round runs, per
+/// object, Open3D once, then ours once untimed (its caches warm again after Open3D's
+/// run, as in `in_turns`; a 120-200 ms Open3D run warms its own in its first
+/// milliseconds) and `OURS_RUNS` times timed. Without a server, or if it fails, the
+/// rounds run ours alone.
+fn pipelines_in_turns(
+    objects: &[Object],
+    cfg: &PerceptionConfig,
+    mut server: Option<Open3dPipelines>,
+    rounds: usize,
+) -> Result<Vec<PipelineTimes>> {
+    const OURS_RUNS: usize = 10;
+    let mut pipes = objects
+        .iter()
+        .map(|_| DenoisePipeline::new(cfg))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut ours = vec![Vec::with_capacity(rounds * OURS_RUNS); objects.len()];
+    let mut theirs = vec![Vec::with_capacity(rounds); objects.len()];
+    let mut stage_min = vec![[f64::INFINITY; STAGES.len()]; objects.len()];
+    for _ in 0..rounds {
+        for (i, ob) in objects.iter().enumerate() {
+            if let Some(s) = &mut server {
+                match s.times(ob.name, 0, 1) {
+                    Ok(t) => theirs[i].extend(t),
+                    Err(e) => {
+                        println!("Open3D's pipeline server failed ({e:#}); ours runs alone");
+                        server = None;
+                    }
+                }
+            }
+            let pipe = &mut pipes[i];
+            pipe.run(&ob.raw, None)?;
+            for _ in 0..OURS_RUNS {
+                let s = Instant::now();
+                let rep = pipe.run(&ob.raw, None)?.report;
+                ours[i].push(s.elapsed().as_secs_f64() * 1e3);
+                for (m, d) in stage_min[i].iter_mut().zip(rep.time) {
+                    *m = m.min(d.as_secs_f64() * 1e3);
+                }
+            }
+        }
+    }
+    let med_min = |mut t: Vec<f64>| {
+        t.sort_by(f64::total_cmp);
+        (t[t.len() / 2], t[0])
+    };
+    let complete = server.is_some();
+    Ok(ours
+        .into_iter()
+        .zip(theirs)
+        .zip(stage_min)
+        .map(|((o, t), stage_min)| PipelineTimes {
+            ours: med_min(o),
+            stage_min,
+            open3d: complete.then(|| med_min(t)),
+        })
+        .collect())
 }
 
 /// Quick A/B modes for one kernel alone on both objects (no reference, no other rows):
@@ -405,10 +554,11 @@ fn main() -> Result<()> {
     let reference = reference(&data, &out_dir);
     let r = |k: &str| reference.times.get(k).copied();
     let cores = std::thread::available_parallelism().map_or(1.0, |n| n.get() as f64);
-    let mut load = Load(Load::sample());
     let cfg = PerceptionConfig::default();
-    // 10 blocks of 20 runs a row, the rows taking turns block by block (see `in_turns`).
+    // 10 blocks of 20 runs a row, the rows taking turns block by block (see `in_turns`),
+    // and 25 rounds of the pipelines taking turns with Open3D's (`pipelines_in_turns`).
     const BLOCKS: usize = 10;
+    const ROUNDS: usize = 25;
 
     println!("\nreference: {}", reference.note);
     println!("all times in ms, single thread; ratio = reference median / our median\n");
@@ -425,28 +575,27 @@ fn main() -> Result<()> {
     cm.estimate_normals(&object, 30)?;
     let mut cm_normals = ContactMap::default();
 
-    // Every timed row is one job; the jobs take turns (see `in_turns`).
-    let mut stage_min = [[f64::INFINITY; STAGES.len()]; 2];
-    let mut filters: Vec<Filters> = objects
-        .iter()
-        .map(|_| Filters::new(&cfg))
-        .collect::<Result<_>>()?;
+    // The whole pipelines first, in turns with Open3D's when its server starts.
+    let server = match (reference.live, python()) {
+        (true, Some(py)) => Open3dPipelines::start(&py, &reference_script(), &data)
+            .map_err(|e| println!("Open3D's pipeline server did not start ({e:#})"))
+            .ok(),
+        _ => None,
+    };
+    let pipelines = pipelines_in_turns(&objects, &cfg, server, ROUNDS)?;
+
+    // Every other timed row is one job; the jobs take turns (see `in_turns`).
+    let mut load = Load(Load::sample());
+    let mut filters: Vec<Filters> = objects.iter().map(|_| Filters::new()).collect();
     let mut jobs: Vec<Box<dyn FnMut() + '_>> = Vec::new();
-    for ((ob, f), sm) in objects.iter().zip(&mut filters).zip(&mut stage_min) {
+    for (ob, f) in objects.iter().zip(&mut filters) {
         let Filters {
-            pipe,
             sor,
             ror,
             db,
             fps,
             fps8,
         } = f;
-        jobs.push(Box::new(move || {
-            let rep = pipe.run(&ob.raw, None).unwrap().report;
-            for (m, d) in sm.iter_mut().zip(rep.time) {
-                *m = m.min(d.as_secs_f64() * 1e3);
-            }
-        }));
         jobs.push(Box::new(move || {
             sor.run(&ob.ds, 20, 2.0).unwrap();
         }));
@@ -475,22 +624,38 @@ fn main() -> Result<()> {
     let (per_object, contact) = times.split_at(2 * JOBS_PER_OBJECT);
 
     let mut identity = Vec::new();
-    for ((ob, t), sm) in objects
+    for ((ob, t), pipe) in objects
         .iter()
         .zip(per_object.chunks_exact(JOBS_PER_OBJECT))
-        .zip(stage_min)
+        .zip(&pipelines)
     {
         let o = ob.name;
         let (ds, dbin, clean) = (&ob.ds, &ob.dbin, &ob.clean);
+        let alone = r(&format!("open3d.pipeline_alone_{o}"));
         ratio_line(
             &format!("pipeline {o} (masked cloud -> 512)"),
-            t[0],
-            r(&format!("open3d.pipeline_{o}")),
+            pipe.ours,
+            pipe.open3d
+                .map(|t| t.0)
+                .or(alone)
+                .or_else(|| r(&format!("open3d.pipeline_{o}"))),
             "<= 2 ms, >= 40x",
         );
+        match (pipe.open3d, alone) {
+            (Some((med, min)), alone) => println!(
+                "    Open3D's pipeline in turns with ours: median {med:.3}, min {min:.3}{}",
+                alone.map_or(String::new(), |a| format!(
+                    "; alone before ours: median {a:.3}"
+                ))
+            ),
+            (None, Some(_)) => println!(
+                "    Open3D's pipeline: measured alone before ours (its server did not run)"
+            ),
+            (None, None) => {}
+        }
         let stages: Vec<String> = STAGES
             .iter()
-            .zip(sm)
+            .zip(pipe.stage_min)
             .map(|(s, m)| format!("{s} {m:.3}"))
             .collect();
         println!(
@@ -499,7 +664,7 @@ fn main() -> Result<()> {
         );
         ratio_line(
             &format!("  SOR {o} (8192 points)"),
-            t[1],
+            t[0],
             r(&format!("open3d.sor_{o}")),
             ">= 10x",
         );
@@ -508,7 +673,7 @@ fn main() -> Result<()> {
         let after_sor = &ob.after_sor;
         ratio_line(
             &format!("  ROR {o}"),
-            t[2],
+            t[1],
             r(&format!("open3d.ror_{o}")),
             ">= 10x",
         );
@@ -517,18 +682,18 @@ fn main() -> Result<()> {
         let mut db = Dbscan::default();
         ratio_line(
             &format!("  DBSCAN {o}"),
-            t[3],
+            t[2],
             r(&format!("open3d.dbscan_{o}")),
             ">= 10x",
         );
         let mut fps = FarthestPointSampler::default();
         ratio_line(
             &format!("  FPS {o} ({} -> 512)", clean.len()),
-            t[4],
+            t[3],
             r(&format!("open3d.fps_{o}")),
             ">= 10x",
         );
-        let fps8 = t[5];
+        let fps8 = t[4];
         let fastest = [
             "fps",
             "fps_npdu",

@@ -8,6 +8,12 @@ the reference outputs (kept indices, labels, FPS indices, contact values) to OUT
 .npy for the identity comparison.
 
     python3 perception_reference.py DATA_DIR OUT_DIR
+    python3 perception_reference.py --serve DATA_DIR
+
+`--serve` times the whole Open3D pipeline on request, so that the benchmark can take turns
+with it and both are measured under the same load: each stdin line `pipeline A|B WARM TIMED`
+runs the pipeline WARM times untimed, then TIMED times, and answers `times <ms> ...`;
+`quit` (or end of input) ends it.
 
 Needs numpy, open3d (and the libusb-1.0-0 system library), fpsample.
 """
@@ -39,33 +45,69 @@ def row(name, ms):
     print("time %s %.6f" % (name, ms), flush=True)
 
 
-def main():
-    data, out = sys.argv[1], sys.argv[2]
+def open3d():
     import open3d as o3d
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
     o3d.utility.set_max_threads(1)
+    return o3d
+
+
+def pipeline_of(o3d, raw):
+    """The whole per-object pipeline on a masked cloud, as the Rust `DenoisePipeline` runs it."""
+    aabb = o3d.geometry.AxisAlignedBoundingBox(np.array(P["crop_min"]), np.array(P["crop_max"]))
+
+    def pipeline():
+        o3d.utility.random.seed(0)
+        c = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(raw)).crop(aabb)
+        n = len(c.points)
+        if n > P["max_points"]:
+            c = c.random_down_sample(min(1.0, (P["max_points"] + 0.5) / n))
+        c, _ = c.remove_statistical_outlier(P["sor_k"], P["sor_ratio"])
+        c, _ = c.remove_radius_outlier(P["ror_n"], P["ror_r"])
+        lab = np.asarray(c.cluster_dbscan(P["db_eps"], P["db_min"]))
+        cnt = np.bincount(lab[lab >= 0])
+        c = c.select_by_index(np.flatnonzero(lab == cnt.argmax()).tolist())
+        return np.asarray(c.farthest_point_down_sample(P["fps_n"], 0).points)
+    return pipeline
+
+
+def serve(data):
+    o3d = open3d()
+    pipelines = {o: pipeline_of(o3d, np.load(os.path.join(data, "obj%s_raw.npy" % o))) for o in "AB"}
+    print("ready", flush=True)
+    for line in sys.stdin:
+        words = line.split()
+        if not words or words[0] == "quit":
+            break
+        if len(words) != 4 or words[0] != "pipeline" or words[1] not in pipelines:
+            print("error unknown request: %s" % line.strip(), flush=True)
+            continue
+        fn, warm, timed = pipelines[words[1]], int(words[2]), int(words[3])
+        for _ in range(warm):
+            fn()
+        t = []
+        for _ in range(timed):
+            t0 = time.perf_counter()
+            fn()
+            t.append((time.perf_counter() - t0) * 1e3)
+        print("times " + " ".join("%.6f" % x for x in t), flush=True)
+
+
+def main():
+    if sys.argv[1] == "--serve":
+        return serve(sys.argv[2])
+    data, out = sys.argv[1], sys.argv[2]
+    o3d = open3d()
     import fpsample
     ld = lambda n: np.load(os.path.join(data, n + ".npy"))  # noqa: E731
     pc = lambda a: o3d.geometry.PointCloud(o3d.utility.Vector3dVector(a))  # noqa: E731
-    aabb = o3d.geometry.AxisAlignedBoundingBox(np.array(P["crop_min"]), np.array(P["crop_max"]))
 
     for o in "AB":
         raw, ds = ld("obj%s_raw" % o), ld("obj%s_ds8192" % o)
         clean = ld("obj%s_clean" % o)
-
-        def pipeline():
-            o3d.utility.random.seed(0)
-            c = pc(raw).crop(aabb)
-            n = len(c.points)
-            if n > P["max_points"]:
-                c = c.random_down_sample(min(1.0, (P["max_points"] + 0.5) / n))
-            c, _ = c.remove_statistical_outlier(P["sor_k"], P["sor_ratio"])
-            c, _ = c.remove_radius_outlier(P["ror_n"], P["ror_r"])
-            lab = np.asarray(c.cluster_dbscan(P["db_eps"], P["db_min"]))
-            cnt = np.bincount(lab[lab >= 0])
-            c = c.select_by_index(np.flatnonzero(lab == cnt.argmax()).tolist())
-            return np.asarray(c.farthest_point_down_sample(P["fps_n"], 0).points)
-        row("open3d.pipeline_%s" % o, median_ms(pipeline))
+        # The pipeline alone, before the benchmark's own runs (the ratio uses the runs
+        # taken in turns with the benchmark's, in `--serve` mode).
+        row("open3d.pipeline_alone_%s" % o, median_ms(pipeline_of(o3d, raw)))
 
         # Stages on the same inputs as the Rust rows.
         cds = pc(ds)
