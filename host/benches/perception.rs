@@ -6,9 +6,10 @@
 //! reference is measured in the same run by `perception_reference.py` when a Python with
 //! open3d and fpsample is found (`DEXMULTI_REF_PYTHON`, else `<workspace>/.venv/bin/python`);
 //! otherwise the figures of `perception_anchor.json` are used, and the printout says so.
-//! The whole pipeline is timed in turns with Open3D's (the script's `--serve` mode), so
-//! that outside load falls on both sides of its ratio alike; the time Open3D took alone,
-//! before our runs, is printed beside it. Ratios are reference time / our time. The identity of SOR, ROR, DBSCAN and FPS with
+//! Every row is then timed again in turns with ours (the script's `--serve` mode), so that
+//! the machine's slow spells fall on both sides of a ratio alike; the times the reference
+//! took alone, before our runs, are printed at the end. Ratios are reference time / our
+//! time. The identity of SOR, ROR, DBSCAN and FPS with
 //! Open3D is checked on the anchor intermediates and, with the live reference, on harder
 //! inputs.
 
@@ -244,9 +245,8 @@ fn time_pipeline(
     Ok((t, stages.join(", ")))
 }
 
-/// Timed jobs per object in `in_turns`: SOR, ROR, DBSCAN, FPS of the clean cloud, FPS
-/// 8192 (the pipeline takes turns with Open3D's instead, see `pipelines_in_turns`).
-const JOBS_PER_OBJECT: usize = 5;
+/// Timed jobs per object: pipeline, SOR, ROR, DBSCAN, FPS of the clean cloud, FPS 8192.
+const JOBS_PER_OBJECT: usize = 6;
 
 /// One object's anchor clouds, and the statistical filter's output (ROR's input).
 struct Object {
@@ -275,6 +275,7 @@ impl Object {
 
 /// The state each object's timed jobs own.
 struct Filters {
+    pipe: DenoisePipeline,
     sor: StatisticalOutlierFilter,
     ror: RadiusOutlierFilter,
     db: Dbscan,
@@ -283,62 +284,118 @@ struct Filters {
 }
 
 impl Filters {
-    fn new() -> Self {
-        Self {
+    fn new(cfg: &PerceptionConfig) -> Result<Self> {
+        Ok(Self {
+            pipe: DenoisePipeline::new(cfg)?,
             sor: StatisticalOutlierFilter::default(),
             ror: RadiusOutlierFilter::default(),
             db: Dbscan::default(),
             fps: FarthestPointSampler::default(),
             fps8: FarthestPointSampler::default(),
+        })
+    }
+}
+
+/// One timed row: our job, and the reference row it is compared with (the name the
+/// reference prints), if any.
+struct Job<'a> {
+    run: Box<dyn FnMut() + 'a>,
+    reference: Option<String>,
+}
+
+impl<'a> Job<'a> {
+    fn new(reference: Option<String>, run: impl FnMut() + 'a) -> Self {
+        Self {
+            run: Box::new(run),
+            reference,
         }
     }
 }
 
-/// Median and minimum wall time (ms) of `blocks × BLOCK` runs of each job. The jobs take
-/// turns block by block: each block is one untimed run (caches and branch predictors warm
-/// again after the other jobs) and `BLOCK` timed ones; the median is the upper middle
-/// value. The machine's two cores are shared, and a burst of another process's work that
-/// covered one row whole (41 runs in a row, under 0.1 s) moved its median by 20-50 %;
-/// spread over every row's blocks, a burst that covers fewer than half of a row's blocks
-/// keeps its median among the undisturbed runs' times (at a somewhat higher quantile). (Each run taking
-/// its turn alone measured every kernel cold, 10-50 % slower even in its minimum: not
-/// how the reference is timed.)
-fn in_turns(jobs: &mut [Box<dyn FnMut() + '_>], blocks: usize) -> Vec<(f64, f64)> {
+/// A row's median and minimum (ms): ours, and the reference's when it took turns with ours.
+struct Timed {
+    ours: (f64, f64),
+    reference: Option<(f64, f64)>,
+}
+
+/// Median and minimum wall time (ms) of `blocks × BLOCK` runs of each job, and of its
+/// reference row's runs in between. The jobs take turns block by block: each block is the
+/// reference row's runs (about `REF_BLOCK_MS` of them, at least one) when a reference
+/// server runs, then one untimed run of ours (caches and branch predictors warm again
+/// after the other jobs) and `BLOCK` timed ones; the median is the upper middle value.
+///
+/// Why turns: the machine's two cores are shared, and a burst of another process's work
+/// that covered one row whole (41 runs in a row, under 0.1 s) moved its median by
+/// 20-50 %; spread over every row's blocks, a burst that covers fewer than half of a
+/// row's blocks keeps its median among the undisturbed runs' times. Why the reference in
+/// the same turns: the machine also has slow spells (1.4-1.5× on both sides) from tens of
+/// milliseconds to minutes long, and a reference timed alone, before our runs, often
+/// met other spells than ours: ratios then reported the spells, not the code. (Each run
+/// taking its turn alone measured every kernel cold, 10-50 % slower even in its minimum:
+/// not how the reference is timed.)
+fn in_turns(
+    jobs: &mut [Job<'_>],
+    blocks: usize,
+    mut server: Option<ReferenceServer>,
+    alone: &BTreeMap<String, f64>,
+) -> Vec<Timed> {
     const BLOCK: usize = 20;
-    let mut t = vec![Vec::with_capacity(blocks * BLOCK); jobs.len()];
+    const REF_BLOCK_MS: f64 = 20.0;
+    let mut ours = vec![Vec::with_capacity(blocks * BLOCK); jobs.len()];
+    let mut theirs = vec![Vec::new(); jobs.len()];
     for _ in 0..blocks {
-        for (job, t) in jobs.iter_mut().zip(&mut t) {
-            job();
+        for ((job, ours), theirs) in jobs.iter_mut().zip(&mut ours).zip(&mut theirs) {
+            if let (Some(s), Some(name)) = (&mut server, &job.reference) {
+                // NaN (no alone time) casts to 0, and so to one run.
+                let reps = alone
+                    .get(name)
+                    .map_or(1, |&ms| ((REF_BLOCK_MS / ms).ceil() as usize).clamp(1, 10));
+                match s.times(name, 0, reps) {
+                    Ok(t) => theirs.extend(t),
+                    Err(e) => {
+                        println!("the reference server failed ({e:#}): reference rows alone");
+                        server = None;
+                    }
+                }
+            }
+            (job.run)();
             for _ in 0..BLOCK {
                 let s = Instant::now();
-                job();
-                t.push(s.elapsed().as_secs_f64() * 1e3);
+                (job.run)();
+                ours.push(s.elapsed().as_secs_f64() * 1e3);
             }
         }
     }
-    t.into_iter()
-        .map(|mut t| {
-            t.sort_by(f64::total_cmp);
-            (t[t.len() / 2], t[0])
+    let complete = server.is_some();
+    let med_min = |mut t: Vec<f64>| {
+        t.sort_by(f64::total_cmp);
+        (t[t.len() / 2], t[0])
+    };
+    ours.into_iter()
+        .zip(theirs)
+        .map(|(o, t)| Timed {
+            ours: med_min(o),
+            reference: (complete && !t.is_empty()).then(|| med_min(t)),
         })
         .collect()
 }
 
-/// The reference's `--serve` mode: Open3D's whole pipeline, timed on request between our
-/// own runs (the protocol is in `perception_reference.py`).
-struct Open3dPipelines {
+/// The reference's `--serve` mode: its rows timed on request, between our own runs (the
+/// protocol is in `perception_reference.py`).
+struct ReferenceServer {
     child: Child,
     stdin: ChildStdin,
     stdout: BufReader<ChildStdout>,
 }
 
-impl Open3dPipelines {
-    /// Starts the server and waits until it has loaded Open3D and the clouds.
-    fn start(py: &Path, script: &Path, data: &Path) -> Result<Self> {
+impl ReferenceServer {
+    /// Starts the server and waits until it has loaded its libraries and inputs.
+    fn start(py: &Path, script: &Path, data: &Path, out_dir: &Path) -> Result<Self> {
         let mut child = Command::new(py)
             .arg(script)
             .arg("--serve")
             .arg(data)
+            .arg(out_dir)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .spawn()
@@ -366,9 +423,9 @@ impl Open3dPipelines {
         Ok(line)
     }
 
-    /// Open3D's pipeline on object `o`: `warm` untimed runs, then the times (ms) of `timed`.
-    fn times(&mut self, o: &str, warm: usize, timed: usize) -> Result<Vec<f64>> {
-        writeln!(self.stdin, "pipeline {o} {warm} {timed}")?;
+    /// Row `name`: `warm` untimed runs, then the times (ms) of `timed` runs.
+    fn times(&mut self, name: &str, warm: usize, timed: usize) -> Result<Vec<f64>> {
+        writeln!(self.stdin, "time {name} {warm} {timed}")?;
         self.stdin.flush()?;
         let line = self.answer()?;
         let mut words = line.split_whitespace();
@@ -386,85 +443,11 @@ impl Open3dPipelines {
     }
 }
 
-impl Drop for Open3dPipelines {
+impl Drop for ReferenceServer {
     fn drop(&mut self) {
         writeln!(self.stdin, "quit").ok();
         self.child.wait().ok();
     }
-}
-
-/// One object's pipeline as measured by `pipelines_in_turns`.
-struct PipelineTimes {
-    /// Our median and minimum (ms).
-    ours: (f64, f64),
-    /// Each stage's minimum inside our pipeline (ms).
-    stage_min: [f64; STAGES.len()],
-    /// Open3D's median and minimum (ms), when its server ran through every round.
-    open3d: Option<(f64, f64)>,
-}
-
-/// Our pipeline and Open3D's on each object, taking turns round by round so that both are
-/// measured under the same load. A burst of another process's work on this shared machine
-/// otherwise fell on one side only: in runs where it moved our median 0.25-1.7 ms above
-/// its minimum, Open3D's separate measurement had run undisturbed, so the ratio reported
-/// the burst and not the code. The machine's slow spells (1.4-1.5× on both sides) last
-/// from tens of milliseconds to seconds, so the turns are short: each round runs, per
-/// object, Open3D once, then ours once untimed (its caches warm again after Open3D's
-/// run, as in `in_turns`; a 120-200 ms Open3D run warms its own in its first
-/// milliseconds) and `OURS_RUNS` times timed. Without a server, or if it fails, the
-/// rounds run ours alone.
-fn pipelines_in_turns(
-    objects: &[Object],
-    cfg: &PerceptionConfig,
-    mut server: Option<Open3dPipelines>,
-    rounds: usize,
-) -> Result<Vec<PipelineTimes>> {
-    const OURS_RUNS: usize = 10;
-    let mut pipes = objects
-        .iter()
-        .map(|_| DenoisePipeline::new(cfg))
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut ours = vec![Vec::with_capacity(rounds * OURS_RUNS); objects.len()];
-    let mut theirs = vec![Vec::with_capacity(rounds); objects.len()];
-    let mut stage_min = vec![[f64::INFINITY; STAGES.len()]; objects.len()];
-    for _ in 0..rounds {
-        for (i, ob) in objects.iter().enumerate() {
-            if let Some(s) = &mut server {
-                match s.times(ob.name, 0, 1) {
-                    Ok(t) => theirs[i].extend(t),
-                    Err(e) => {
-                        println!("Open3D's pipeline server failed ({e:#}); ours runs alone");
-                        server = None;
-                    }
-                }
-            }
-            let pipe = &mut pipes[i];
-            pipe.run(&ob.raw, None)?;
-            for _ in 0..OURS_RUNS {
-                let s = Instant::now();
-                let rep = pipe.run(&ob.raw, None)?.report;
-                ours[i].push(s.elapsed().as_secs_f64() * 1e3);
-                for (m, d) in stage_min[i].iter_mut().zip(rep.time) {
-                    *m = m.min(d.as_secs_f64() * 1e3);
-                }
-            }
-        }
-    }
-    let med_min = |mut t: Vec<f64>| {
-        t.sort_by(f64::total_cmp);
-        (t[t.len() / 2], t[0])
-    };
-    let complete = server.is_some();
-    Ok(ours
-        .into_iter()
-        .zip(theirs)
-        .zip(stage_min)
-        .map(|((o, t), stage_min)| PipelineTimes {
-            ours: med_min(o),
-            stage_min,
-            open3d: complete.then(|| med_min(t)),
-        })
-        .collect())
 }
 
 /// Quick A/B modes for one kernel alone on both objects (no reference, no other rows):
@@ -555,12 +538,23 @@ fn main() -> Result<()> {
     let r = |k: &str| reference.times.get(k).copied();
     let cores = std::thread::available_parallelism().map_or(1.0, |n| n.get() as f64);
     let cfg = PerceptionConfig::default();
-    // 10 blocks of 20 runs a row, the rows taking turns block by block (see `in_turns`),
-    // and 25 rounds of the pipelines taking turns with Open3D's (`pipelines_in_turns`).
+    // 10 blocks of 20 runs a row, the rows taking turns block by block (see `in_turns`).
     const BLOCKS: usize = 10;
-    const ROUNDS: usize = 25;
 
+    // The reference's rows again, in turns with ours, when its server starts.
+    let server = match (reference.live, python()) {
+        (true, Some(py)) => ReferenceServer::start(&py, &reference_script(), &data, &out_dir)
+            .map_err(|e| println!("the reference server did not start ({e:#})"))
+            .ok(),
+        _ => None,
+    };
     println!("\nreference: {}", reference.note);
+    if server.is_some() {
+        println!(
+            "reference rows timed in turns with ours (perception_reference.py --serve); \
+             timed alone before ours, they are listed at the end"
+        );
+    }
     println!("all times in ms, single thread; ratio = reference median / our median\n");
     println!(
         "{:<34} {:>9} {:>9} {:>10} {:>9}  target",
@@ -574,88 +568,108 @@ fn main() -> Result<()> {
     let mut cm = ContactMap::default();
     cm.estimate_normals(&object, 30)?;
     let mut cm_normals = ContactMap::default();
-
-    // The whole pipelines first, in turns with Open3D's when its server starts.
-    let server = match (reference.live, python()) {
-        (true, Some(py)) => Open3dPipelines::start(&py, &reference_script(), &data)
-            .map_err(|e| println!("Open3D's pipeline server did not start ({e:#})"))
-            .ok(),
-        _ => None,
+    // The fastest fpsample variant of each object (timed alone), which FPS 8192 -> 512
+    // is compared with.
+    let fastest = |o: &str| {
+        [
+            "fps",
+            "fps_npdu",
+            "bucket_kdtree",
+            "bucket_kdline_h5",
+            "bucket_kdline_h7",
+        ]
+        .into_iter()
+        .filter_map(|v| r(&format!("fpsample.{v}_{o}")).map(|t| (t, v)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, v)| v)
     };
-    let pipelines = pipelines_in_turns(&objects, &cfg, server, ROUNDS)?;
 
-    // Every other timed row is one job; the jobs take turns (see `in_turns`).
+    // Every timed row is one job; the jobs take turns (see `in_turns`).
     let mut load = Load(Load::sample());
-    let mut filters: Vec<Filters> = objects.iter().map(|_| Filters::new()).collect();
-    let mut jobs: Vec<Box<dyn FnMut() + '_>> = Vec::new();
-    for (ob, f) in objects.iter().zip(&mut filters) {
+    let mut stage_min = [[f64::INFINITY; STAGES.len()]; 2];
+    let mut filters: Vec<Filters> = objects
+        .iter()
+        .map(|_| Filters::new(&cfg))
+        .collect::<Result<_>>()?;
+    let mut jobs: Vec<Job<'_>> = Vec::new();
+    for ((ob, f), sm) in objects.iter().zip(&mut filters).zip(&mut stage_min) {
+        let o = ob.name;
         let Filters {
+            pipe,
             sor,
             ror,
             db,
             fps,
             fps8,
         } = f;
-        jobs.push(Box::new(move || {
+        jobs.push(Job::new(Some(format!("open3d.pipeline_{o}")), move || {
+            let rep = pipe.run(&ob.raw, None).unwrap().report;
+            for (m, d) in sm.iter_mut().zip(rep.time) {
+                *m = m.min(d.as_secs_f64() * 1e3);
+            }
+        }));
+        jobs.push(Job::new(Some(format!("open3d.sor_{o}")), move || {
             sor.run(&ob.ds, 20, 2.0).unwrap();
         }));
-        jobs.push(Box::new(move || {
+        jobs.push(Job::new(Some(format!("open3d.ror_{o}")), move || {
             ror.run(&ob.after_sor, 0.01, 16).unwrap();
         }));
-        jobs.push(Box::new(move || {
+        jobs.push(Job::new(Some(format!("open3d.dbscan_{o}")), move || {
             db.run(&ob.dbin, 0.01, 10).unwrap();
         }));
-        jobs.push(Box::new(move || {
+        jobs.push(Job::new(Some(format!("open3d.fps_{o}")), move || {
             fps.sample(&ob.clean, 512, 0).unwrap();
         }));
-        jobs.push(Box::new(move || {
+        let fastest_name = fastest(o).map(|v| format!("fpsample.{v}_{o}"));
+        jobs.push(Job::new(fastest_name, move || {
             fps8.sample(&ob.ds, 512, 0).unwrap();
         }));
     }
-    jobs.push(Box::new(|| {
+    // NumPy's contact map (with Open3D's normals) is compared with our normals + map.
+    jobs.push(Job::new(Some("numpy.contact_map".into()), || {
         cm_normals.estimate_normals(&object, 30).unwrap();
     }));
-    jobs.push(Box::new(|| {
+    jobs.push(Job::new(None, || {
         cm.compute(&object, &hand, 1.0, 10.0).unwrap();
     }));
-    let times = in_turns(&mut jobs, BLOCKS);
+    let paired = server.is_some();
+    let times = in_turns(&mut jobs, BLOCKS, server, &reference.times);
+    let names: Vec<Option<String>> = jobs.iter().map(|j| j.reference.clone()).collect();
     drop(jobs);
     assert_eq!(times.len(), 2 * JOBS_PER_OBJECT + 2, "one time per job");
-    let (per_object, contact) = times.split_at(2 * JOBS_PER_OBJECT);
+    // A row's reference: in turns with ours if it ran so, else alone (or the anchor's).
+    let ref_of = |i: usize, fallback: &str| {
+        times[i]
+            .reference
+            .map(|t| t.0)
+            .or_else(|| names[i].as_deref().and_then(r))
+            .or_else(|| r(fallback))
+    };
 
     let mut identity = Vec::new();
-    for ((ob, t), pipe) in objects
+    for ((ob, j), sm) in objects
         .iter()
-        .zip(per_object.chunks_exact(JOBS_PER_OBJECT))
-        .zip(&pipelines)
+        .zip((0..).step_by(JOBS_PER_OBJECT))
+        .zip(stage_min)
     {
         let o = ob.name;
         let (ds, dbin, clean) = (&ob.ds, &ob.dbin, &ob.clean);
-        let alone = r(&format!("open3d.pipeline_alone_{o}"));
+        let row = |i: usize| times[j + i].ours;
         ratio_line(
             &format!("pipeline {o} (masked cloud -> 512)"),
-            pipe.ours,
-            pipe.open3d
-                .map(|t| t.0)
-                .or(alone)
-                .or_else(|| r(&format!("open3d.pipeline_{o}"))),
+            row(0),
+            ref_of(j, &format!("open3d.pipeline_{o}")),
             "<= 2 ms, >= 40x",
         );
-        match (pipe.open3d, alone) {
-            (Some((med, min)), alone) => println!(
-                "    Open3D's pipeline in turns with ours: median {med:.3}, min {min:.3}{}",
-                alone.map_or(String::new(), |a| format!(
-                    "; alone before ours: median {a:.3}"
-                ))
-            ),
-            (None, Some(_)) => println!(
-                "    Open3D's pipeline: measured alone before ours (its server did not run)"
-            ),
-            (None, None) => {}
+        if let Some((med, min)) = times[j].reference {
+            println!(
+                "    Open3D's pipeline in turns with ours: median {med:.3}, min {min:.3}; alone, before ours: median {}",
+                r(&format!("open3d.pipeline_{o}")).map_or("-".into(), |a| format!("{a:.3}"))
+            );
         }
         let stages: Vec<String> = STAGES
             .iter()
-            .zip(pipe.stage_min)
+            .zip(sm)
             .map(|(s, m)| format!("{s} {m:.3}"))
             .collect();
         println!(
@@ -664,8 +678,8 @@ fn main() -> Result<()> {
         );
         ratio_line(
             &format!("  SOR {o} (8192 points)"),
-            t[0],
-            r(&format!("open3d.sor_{o}")),
+            row(1),
+            ref_of(j + 1, &format!("open3d.sor_{o}")),
             ">= 10x",
         );
         let mut sor = StatisticalOutlierFilter::default();
@@ -673,8 +687,8 @@ fn main() -> Result<()> {
         let after_sor = &ob.after_sor;
         ratio_line(
             &format!("  ROR {o}"),
-            t[1],
-            r(&format!("open3d.ror_{o}")),
+            row(2),
+            ref_of(j + 2, &format!("open3d.ror_{o}")),
             ">= 10x",
         );
         let mut ror = RadiusOutlierFilter::default();
@@ -682,33 +696,24 @@ fn main() -> Result<()> {
         let mut db = Dbscan::default();
         ratio_line(
             &format!("  DBSCAN {o}"),
-            t[2],
-            r(&format!("open3d.dbscan_{o}")),
+            row(3),
+            ref_of(j + 3, &format!("open3d.dbscan_{o}")),
             ">= 10x",
         );
         let mut fps = FarthestPointSampler::default();
         ratio_line(
             &format!("  FPS {o} ({} -> 512)", clean.len()),
-            t[3],
-            r(&format!("open3d.fps_{o}")),
+            row(4),
+            ref_of(j + 4, &format!("open3d.fps_{o}")),
             ">= 10x",
         );
-        let fps8 = t[4];
-        let fastest = [
-            "fps",
-            "fps_npdu",
-            "bucket_kdtree",
-            "bucket_kdline_h5",
-            "bucket_kdline_h7",
-        ]
-        .iter()
-        .filter_map(|v| r(&format!("fpsample.{v}_{o}")).map(|t| (t, *v)))
-        .min_by(|a, b| a.0.total_cmp(&b.0));
+        // Without a live reference, the anchor's variants decide the fastest.
+        let fastest = fastest(o);
         ratio_line(
             &format!("  FPS {o} 8192 -> 512 vs fpsample"),
-            fps8,
-            fastest.map(|f| f.0),
-            &format!(">= 2x (fastest: {})", fastest.map_or("-", |f| f.1)),
+            row(5),
+            fastest.and_then(|v| ref_of(j + 5, &format!("fpsample.{v}_{o}"))),
+            &format!(">= 2x (fastest: {})", fastest.unwrap_or("-")),
         );
 
         // Identity with Open3D on the anchor intermediates.
@@ -753,7 +758,8 @@ fn main() -> Result<()> {
         }
     }
 
-    let (normals, map) = (contact[0], contact[1]);
+    let c0 = 2 * JOBS_PER_OBJECT;
+    let (normals, map) = (times[c0].ours, times[c0 + 1].ours);
     let both = (normals.0 + map.0, normals.1 + map.1);
     println!();
     ratio_line(
@@ -766,7 +772,7 @@ fn main() -> Result<()> {
     ratio_line(
         "  normals + map vs NumPy/Open3D",
         both,
-        r("numpy.contact_map"),
+        ref_of(c0, "numpy.contact_map"),
         "",
     );
     let ours_c = cm.values().to_vec();
@@ -802,6 +808,18 @@ fn main() -> Result<()> {
             "  object {o}: largest cluster {}, FPS 512 from 0 {}",
             if clean_ok { "identical" } else { "DIFFERENT" },
             if fps_ok { "identical" } else { "DIFFERENT" }
+        );
+    }
+    if paired {
+        // The rows taken in turns with ours, as the reference timed them alone first.
+        let alone: Vec<String> = names
+            .iter()
+            .flatten()
+            .filter_map(|n| r(n).map(|t| format!("{n} {t:.3}")))
+            .collect();
+        println!(
+            "\nreference rows timed alone, before ours (median ms): {}",
+            alone.join(", ")
         );
     }
     if let Some(b) = load.busy_cores(cores) {

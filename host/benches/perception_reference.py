@@ -8,12 +8,12 @@ the reference outputs (kept indices, labels, FPS indices, contact values) to OUT
 .npy for the identity comparison.
 
     python3 perception_reference.py DATA_DIR OUT_DIR
-    python3 perception_reference.py --serve DATA_DIR
+    python3 perception_reference.py --serve DATA_DIR OUT_DIR
 
-`--serve` times the whole Open3D pipeline on request, so that the benchmark can take turns
-with it and both are measured under the same load: each stdin line `pipeline A|B WARM TIMED`
-runs the pipeline WARM times untimed, then TIMED times, and answers `times <ms> ...`;
-`quit` (or end of input) ends it.
+`--serve` times the same rows on request, so that the benchmark can take turns with them
+and both sides are measured under the same load: each stdin line `time NAME WARM TIMED`
+(NAME one of the printed row names) runs the row WARM times untimed, then TIMED times,
+and answers `times <ms> ...`; `quit` (or end of input) ends it.
 
 Needs numpy, open3d (and the libusb-1.0-0 system library), fpsample.
 """
@@ -71,74 +71,35 @@ def pipeline_of(o3d, raw):
     return pipeline
 
 
-def serve(data):
-    o3d = open3d()
-    pipelines = {o: pipeline_of(o3d, np.load(os.path.join(data, "obj%s_raw.npy" % o))) for o in "AB"}
-    print("ready", flush=True)
-    for line in sys.stdin:
-        words = line.split()
-        if not words or words[0] == "quit":
-            break
-        if len(words) != 4 or words[0] != "pipeline" or words[1] not in pipelines:
-            print("error unknown request: %s" % line.strip(), flush=True)
-            continue
-        fn, warm, timed = pipelines[words[1]], int(words[2]), int(words[3])
-        for _ in range(warm):
-            fn()
-        t = []
-        for _ in range(timed):
-            t0 = time.perf_counter()
-            fn()
-            t.append((time.perf_counter() - t0) * 1e3)
-        print("times " + " ".join("%.6f" % x for x in t), flush=True)
-
-
-def main():
-    if sys.argv[1] == "--serve":
-        return serve(sys.argv[2])
-    data, out = sys.argv[1], sys.argv[2]
-    o3d = open3d()
+def timed_rows(o3d, data, out):
+    """Every timed reference row, by the name the benchmark reads: name -> function."""
     import fpsample
     ld = lambda n: np.load(os.path.join(data, n + ".npy"))  # noqa: E731
     pc = lambda a: o3d.geometry.PointCloud(o3d.utility.Vector3dVector(a))  # noqa: E731
-
+    rows = {}
     for o in "AB":
-        raw, ds = ld("obj%s_raw" % o), ld("obj%s_ds8192" % o)
-        clean = ld("obj%s_clean" % o)
-        # The pipeline alone, before the benchmark's own runs (the ratio uses the runs
-        # taken in turns with the benchmark's, in `--serve` mode).
-        row("open3d.pipeline_alone_%s" % o, median_ms(pipeline_of(o3d, raw)))
-
+        rows["open3d.pipeline_%s" % o] = pipeline_of(o3d, ld("obj%s_raw" % o))
         # Stages on the same inputs as the Rust rows.
-        cds = pc(ds)
-        row("open3d.sor_%s" % o, median_ms(lambda: cds.remove_statistical_outlier(P["sor_k"], P["sor_ratio"])))
-        sor_c, sor_i = cds.remove_statistical_outlier(P["sor_k"], P["sor_ratio"])
-        row("open3d.ror_%s" % o, median_ms(lambda: sor_c.remove_radius_outlier(P["ror_n"], P["ror_r"])))
-        _, ror_i = sor_c.remove_radius_outlier(P["ror_n"], P["ror_r"])
+        cds = pc(ld("obj%s_ds8192" % o))
+        rows["open3d.sor_%s" % o] = lambda c=cds: c.remove_statistical_outlier(P["sor_k"], P["sor_ratio"])
+        sor_c, _ = cds.remove_statistical_outlier(P["sor_k"], P["sor_ratio"])
+        rows["open3d.ror_%s" % o] = lambda c=sor_c: c.remove_radius_outlier(P["ror_n"], P["ror_r"])
         dbin = pc(ld("obj%s_dbscan_in" % o))
-        row("open3d.dbscan_%s" % o, median_ms(lambda: dbin.cluster_dbscan(P["db_eps"], P["db_min"])))
-        cclean = pc(clean)
-        row("open3d.fps_%s" % o, median_ms(lambda: cclean.farthest_point_down_sample(P["fps_n"], 0)))
-        np.save(os.path.join(out, "ref_obj%s_sor_kept.npy" % o), np.asarray(sor_i, np.int64))
-        np.save(os.path.join(out, "ref_obj%s_ror_kept.npy" % o), np.asarray(ror_i, np.int64))
-        # A harder DBSCAN input: the downsampled cloud with its outliers and blobs.
-        lab = np.asarray(cds.cluster_dbscan(P["db_eps"], P["db_min"]), np.int32)
-        np.save(os.path.join(out, "ref_obj%s_ds_dbscan_labels.npy" % o), lab)
-        # FPS 8192 -> 512 on the downsampled cloud; fpsample's variants on the same input.
-        ds32 = np.ascontiguousarray(ds.astype(np.float32))
-        fps_rows = {
-            "fps": lambda: fpsample.fps_sampling(ds32, P["fps_n"], start_idx=0),
-            "fps_npdu": lambda: fpsample.fps_npdu_sampling(ds32, P["fps_n"], start_idx=0),
-            "bucket_kdtree": lambda: fpsample.bucket_fps_kdtree_sampling(ds32, P["fps_n"], start_idx=0),
-            "bucket_kdline_h5": lambda: fpsample.bucket_fps_kdline_sampling(ds32, P["fps_n"], h=5, start_idx=0),
-            "bucket_kdline_h7": lambda: fpsample.bucket_fps_kdline_sampling(ds32, P["fps_n"], h=7, start_idx=0),
+        rows["open3d.dbscan_%s" % o] = lambda c=dbin: c.cluster_dbscan(P["db_eps"], P["db_min"])
+        cclean = pc(ld("obj%s_clean" % o))
+        rows["open3d.fps_%s" % o] = lambda c=cclean: c.farthest_point_down_sample(P["fps_n"], 0)
+        # FPS 8192 -> 512 with fpsample's variants, on the downsampled cloud.
+        ds32 = np.ascontiguousarray(ld("obj%s_ds8192" % o).astype(np.float32))
+        n = P["fps_n"]
+        variants = {
+            "fps": lambda d=ds32: fpsample.fps_sampling(d, n, start_idx=0),
+            "fps_npdu": lambda d=ds32: fpsample.fps_npdu_sampling(d, n, start_idx=0),
+            "bucket_kdtree": lambda d=ds32: fpsample.bucket_fps_kdtree_sampling(d, n, start_idx=0),
+            "bucket_kdline_h5": lambda d=ds32: fpsample.bucket_fps_kdline_sampling(d, n, h=5, start_idx=0),
+            "bucket_kdline_h7": lambda d=ds32: fpsample.bucket_fps_kdline_sampling(d, n, h=7, start_idx=0),
         }
-        for name, fn in fps_rows.items():
-            row("fpsample.%s_%s" % (name, o), median_ms(fn))
-        got = np.asarray(cds.farthest_point_down_sample(P["fps_n"], 0).points)
-        idx = np.flatnonzero((ds[:, None, :] == got[None, :, :]).all(2).any(1))
-        np.save(os.path.join(out, "ref_obj%s_ds_fps_indices.npy" % o), idx.astype(np.int64))
-
+        for name, fn in variants.items():
+            rows["fpsample.%s_%s" % (name, o)] = fn
     # Contact map: Open3D normals (KNN 30) and a NumPy transcription of CordViP's formula.
     obj_f, hand_f = os.path.join(out, "contact_object.npy"), os.path.join(out, "contact_hand.npy")
     if os.path.exists(obj_f):
@@ -153,8 +114,60 @@ def main():
             cos = np.abs((d * n[:, None, :]).sum(2)) / np.maximum(dist, 1e-300)
             D = (np.exp(1.0 * (1.0 - cos)) * dist).min(1)
             return 1.0 - np.tanh(10.0 * D / 2.0)
-        row("numpy.contact_map", median_ms(contact))
-        np.save(os.path.join(out, "ref_contact.npy"), contact())
+        rows["numpy.contact_map"] = contact
+    return rows
+
+
+def serve(data, out):
+    rows = timed_rows(open3d(), data, out)
+    print("ready", flush=True)
+    for line in sys.stdin:
+        words = line.split()
+        if not words or words[0] == "quit":
+            break
+        if len(words) != 4 or words[0] != "time" or words[1] not in rows:
+            print("error unknown request: %s" % line.strip(), flush=True)
+            continue
+        fn, warm, timed = rows[words[1]], int(words[2]), int(words[3])
+        for _ in range(warm):
+            fn()
+        t = []
+        for _ in range(timed):
+            t0 = time.perf_counter()
+            fn()
+            t.append((time.perf_counter() - t0) * 1e3)
+        print("times " + " ".join("%.6f" % x for x in t), flush=True)
+
+
+def main():
+    if sys.argv[1] == "--serve":
+        return serve(sys.argv[2], sys.argv[3])
+    data, out = sys.argv[1], sys.argv[2]
+    o3d = open3d()
+    # Each row alone, one after the other (the benchmark also times them in turns with
+    # its own runs, through `--serve`).
+    rows = timed_rows(o3d, data, out)
+    for name, fn in rows.items():
+        row(name, median_ms(fn))
+
+    # The reference outputs, for the identity comparison.
+    ld = lambda n: np.load(os.path.join(data, n + ".npy"))  # noqa: E731
+    pc = lambda a: o3d.geometry.PointCloud(o3d.utility.Vector3dVector(a))  # noqa: E731
+    for o in "AB":
+        ds = ld("obj%s_ds8192" % o)
+        cds = pc(ds)
+        sor_c, sor_i = cds.remove_statistical_outlier(P["sor_k"], P["sor_ratio"])
+        _, ror_i = sor_c.remove_radius_outlier(P["ror_n"], P["ror_r"])
+        np.save(os.path.join(out, "ref_obj%s_sor_kept.npy" % o), np.asarray(sor_i, np.int64))
+        np.save(os.path.join(out, "ref_obj%s_ror_kept.npy" % o), np.asarray(ror_i, np.int64))
+        # A harder DBSCAN input: the downsampled cloud with its outliers and blobs.
+        lab = np.asarray(cds.cluster_dbscan(P["db_eps"], P["db_min"]), np.int32)
+        np.save(os.path.join(out, "ref_obj%s_ds_dbscan_labels.npy" % o), lab)
+        got = np.asarray(cds.farthest_point_down_sample(P["fps_n"], 0).points)
+        idx = np.flatnonzero((ds[:, None, :] == got[None, :, :]).all(2).any(1))
+        np.save(os.path.join(out, "ref_obj%s_ds_fps_indices.npy" % o), idx.astype(np.int64))
+    if "numpy.contact_map" in rows:
+        np.save(os.path.join(out, "ref_contact.npy"), rows["numpy.contact_map"]())
 
 
 if __name__ == "__main__":
