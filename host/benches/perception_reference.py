@@ -13,7 +13,8 @@ the reference outputs (kept indices, labels, FPS indices, contact values) to OUT
 `--serve` times the same rows on request, so that the benchmark can take turns with them
 and both sides are measured under the same load: each stdin line `time NAME WARM TIMED`
 (NAME one of the printed row names) runs the row WARM times untimed, then TIMED times,
-and answers `times <ms> ...`; `quit` (or end of input) ends it.
+and answers `times <ms> ...` (or `error ...`); `quit`, an empty line or the end of input
+ends it.
 
 Needs numpy, open3d (and the libusb-1.0-0 system library), fpsample.
 """
@@ -31,14 +32,20 @@ P = dict(crop_min=(0.25, -0.25, -0.02), crop_max=(0.75, 0.25, 0.35), max_points=
          sor_k=20, sor_ratio=2.0, ror_n=16, ror_r=0.01, db_eps=0.01, db_min=10, fps_n=512)
 
 
-def median_ms(fn, reps=REPS):
-    fn()
+def times_ms(fn, warm, timed):
+    """The wall times (ms) of `timed` runs of `fn` after `warm` untimed ones."""
+    for _ in range(warm):
+        fn()
     t = []
-    for _ in range(reps):
+    for _ in range(timed):
         t0 = time.perf_counter()
         fn()
         t.append((time.perf_counter() - t0) * 1e3)
-    return float(np.median(t))
+    return t
+
+
+def median_ms(fn, reps=REPS):
+    return float(np.median(times_ms(fn, 1, reps)))
 
 
 def row(name, ms):
@@ -125,17 +132,11 @@ def serve(data, out):
         words = line.split()
         if not words or words[0] == "quit":
             break
-        if len(words) != 4 or words[0] != "time" or words[1] not in rows:
+        counts = [w for w in words[2:] if w.isdigit()]
+        if len(words) != 4 or words[0] != "time" or words[1] not in rows or len(counts) != 2:
             print("error unknown request: %s" % line.strip(), flush=True)
             continue
-        fn, warm, timed = rows[words[1]], int(words[2]), int(words[3])
-        for _ in range(warm):
-            fn()
-        t = []
-        for _ in range(timed):
-            t0 = time.perf_counter()
-            fn()
-            t.append((time.perf_counter() - t0) * 1e3)
+        t = times_ms(rows[words[1]], int(counts[0]), int(counts[1]))
         print("times " + " ".join("%.6f" % x for x in t), flush=True)
 
 
