@@ -637,13 +637,12 @@ fn main() -> Result<()> {
     let names: Vec<Option<String>> = jobs.iter().map(|j| j.reference.clone()).collect();
     drop(jobs);
     assert_eq!(times.len(), 2 * JOBS_PER_OBJECT + 2, "one time per job");
-    // A row's reference: in turns with ours if it ran so, else alone (or the anchor's).
-    let ref_of = |i: usize, fallback: &str| {
+    // Job `i`'s reference: in turns with ours if it ran so, else alone (or the anchor's).
+    let ref_of = |i: usize| {
         times[i]
             .reference
             .map(|t| t.0)
             .or_else(|| names[i].as_deref().and_then(r))
-            .or_else(|| r(fallback))
     };
 
     let mut identity = Vec::new();
@@ -658,7 +657,7 @@ fn main() -> Result<()> {
         ratio_line(
             &format!("pipeline {o} (masked cloud -> 512)"),
             row(0),
-            ref_of(j, &format!("open3d.pipeline_{o}")),
+            ref_of(j),
             "<= 2 ms, >= 40x",
         );
         if let Some((med, min)) = times[j].reference {
@@ -679,32 +678,22 @@ fn main() -> Result<()> {
         ratio_line(
             &format!("  SOR {o} (8192 points)"),
             row(1),
-            ref_of(j + 1, &format!("open3d.sor_{o}")),
+            ref_of(j + 1),
             ">= 10x",
         );
         let mut sor = StatisticalOutlierFilter::default();
         let sor_kept = sor.run(ds, 20, 2.0)?;
         let after_sor = &ob.after_sor;
-        ratio_line(
-            &format!("  ROR {o}"),
-            row(2),
-            ref_of(j + 2, &format!("open3d.ror_{o}")),
-            ">= 10x",
-        );
+        ratio_line(&format!("  ROR {o}"), row(2), ref_of(j + 2), ">= 10x");
         let mut ror = RadiusOutlierFilter::default();
         let ror_kept = ror.run(after_sor, 0.01, 16)?;
         let mut db = Dbscan::default();
-        ratio_line(
-            &format!("  DBSCAN {o}"),
-            row(3),
-            ref_of(j + 3, &format!("open3d.dbscan_{o}")),
-            ">= 10x",
-        );
+        ratio_line(&format!("  DBSCAN {o}"), row(3), ref_of(j + 3), ">= 10x");
         let mut fps = FarthestPointSampler::default();
         ratio_line(
             &format!("  FPS {o} ({} -> 512)", clean.len()),
             row(4),
-            ref_of(j + 4, &format!("open3d.fps_{o}")),
+            ref_of(j + 4),
             ">= 10x",
         );
         // Without a live reference, the anchor's variants decide the fastest.
@@ -712,7 +701,7 @@ fn main() -> Result<()> {
         ratio_line(
             &format!("  FPS {o} 8192 -> 512 vs fpsample"),
             row(5),
-            fastest.and_then(|v| ref_of(j + 5, &format!("fpsample.{v}_{o}"))),
+            ref_of(j + 5),
             &format!(">= 2x (fastest: {})", fastest.unwrap_or("-")),
         );
 
@@ -769,12 +758,7 @@ fn main() -> Result<()> {
         "<= 0.5 ms",
     );
     ratio_line("  normals (PCA, k = 30)", normals, None, "");
-    ratio_line(
-        "  normals + map vs NumPy/Open3D",
-        both,
-        ref_of(c0, "numpy.contact_map"),
-        "",
-    );
+    ratio_line("  normals + map vs NumPy/Open3D", both, ref_of(c0), "");
     let ours_c = cm.values().to_vec();
     if reference.live {
         let rc = npy::parse_floats(&std::fs::read(out_dir.join("ref_contact.npy"))?)?.1;
