@@ -9,9 +9,8 @@
 //! Every row is then timed again in turns with ours (the script's `--serve` mode), so that
 //! the machine's slow spells fall on both sides of a ratio alike; the times the reference
 //! took alone, before our runs, are printed at the end. Ratios are reference time / our
-//! time. The identity of SOR, ROR, DBSCAN and FPS with
-//! Open3D is checked on the anchor intermediates and, with the live reference, on harder
-//! inputs.
+//! time. The identity of SOR, ROR, DBSCAN and FPS with Open3D is checked on the anchor
+//! intermediates and, with the live reference, on harder inputs.
 
 #![allow(
     clippy::unwrap_used,
@@ -43,20 +42,26 @@ use dexmulti::perception::ror::RadiusOutlierFilter;
 use dexmulti::perception::sor::StatisticalOutlierFilter;
 use dexmulti::rng::Rng;
 
+/// Median (the upper middle value) and minimum of non-empty times.
+fn median_min(mut t: Vec<f64>) -> (f64, f64) {
+    t.sort_by(f64::total_cmp);
+    (t[t.len() / 2], t[0])
+}
+
 /// Median and minimum wall time (ms) of `reps` runs after 3 warm-up runs.
 fn time(reps: usize, mut f: impl FnMut()) -> (f64, f64) {
     for _ in 0..3 {
         f();
     }
-    let mut t: Vec<f64> = (0..reps)
-        .map(|_| {
-            let s = Instant::now();
-            f();
-            s.elapsed().as_secs_f64() * 1e3
-        })
-        .collect();
-    t.sort_by(f64::total_cmp);
-    (t[reps / 2], t[0])
+    median_min(
+        (0..reps)
+            .map(|_| {
+                let s = Instant::now();
+                f();
+                s.elapsed().as_secs_f64() * 1e3
+            })
+            .collect(),
+    )
 }
 
 /// Machine-wide busy fraction (all cores) since the previous call, from /proc/stat.
@@ -367,15 +372,11 @@ fn in_turns(
         }
     }
     let complete = server.is_some();
-    let med_min = |mut t: Vec<f64>| {
-        t.sort_by(f64::total_cmp);
-        (t[t.len() / 2], t[0])
-    };
     ours.into_iter()
         .zip(theirs)
         .map(|(o, t)| Timed {
-            ours: med_min(o),
-            reference: (complete && !t.is_empty()).then(|| med_min(t)),
+            ours: median_min(o),
+            reference: (complete && !t.is_empty()).then(|| median_min(t)),
         })
         .collect()
 }
