@@ -21,6 +21,8 @@ use super::error::FilterError;
 use super::grid::{Grid, dist2};
 use super::knn::{Knn, knn_cell_size};
 
+mod group32;
+
 /// Unit normal of a 3×3 symmetric covariance: the eigenvector of its smallest eigenvalue
 /// (closed-form eigenvalues, eigenvector from cross products of the rows of `A − λI`).
 fn smallest_eigenvector(a: [[f64; 3]; 3]) -> Point3 {
@@ -103,6 +105,8 @@ pub struct ContactMap {
     hand_grid: Grid,
     /// Bounding sphere (centre, radius) of every hand cell.
     spheres: Vec<(Point3, f64)>,
+    /// The hand points in f32, for the group test in f32 lanes.
+    hand32: group32::Hand32,
     normals: Vec<Point3>,
     values: Vec<f64>,
 }
@@ -198,6 +202,7 @@ impl ContactMap {
         // (64 a cell was 3 % slower, 25 a cell 20 %).
         let h = knn_cell_size(hand, 100, &mut self.probe);
         self.hand_grid.build(hand, h)?;
+        self.hand32.build(&self.hand_grid, gamma);
         let g = &self.hand_grid;
         self.spheres.clear();
         for cell in &g.cells {
@@ -267,6 +272,7 @@ impl ContactMap {
         // cells at a time without branches (a branch a cell mispredicted on every few);
         // the cells left are tested again with the current best, then exactly.
         let best0 = best;
+        let probe = self.hand32.probe(v, n);
         for chunk in (0..self.spheres.len()).step_by(SPHERE_CHUNK) {
             let spheres = &self.spheres[chunk..(chunk + SPHERE_CHUNK).min(self.spheres.len())];
             let mut near_cells = 0u64;
@@ -282,7 +288,7 @@ impl ContactMap {
                 let (c, r) = self.spheres[ci];
                 if sphere_may_beat(c, r, v, n, gamma, best)
                     && let Some(t) =
-                        self.scan_cell(ci, v, n, gamma, grouped, (&mut best, &mut best_at))
+                        self.scan_cell(ci, (v, n, probe), gamma, grouped, (&mut best, &mut best_at))
                 {
                     return (0.0, t);
                 }
@@ -297,8 +303,7 @@ impl ContactMap {
     fn scan_cell(
         &self,
         ci: usize,
-        v: Point3,
-        n: Point3,
+        (v, n, probe): (Point3, Point3, Option<group32::Probe32>),
         gamma: f64,
         grouped: bool,
         (best, best_at): (&mut f64, &mut usize),
@@ -314,7 +319,9 @@ impl ContactMap {
             // group is tested whole where the sorted arrays run on (the following cell's
             // points), and its bits cut to the cell.
             let in_cell = (1u32 << (t1 - t0)) - 1;
-            let mut maybe = if grouped && t0 + GROUP <= g.len() {
+            let mut maybe = if let Some(p) = &probe {
+                p.may_beat(&self.hand32, t0, *best) & in_cell
+            } else if grouped && t0 + GROUP <= g.len() {
                 may_beat(g, t0, v, n, gamma, *best) & in_cell
             } else {
                 in_cell
