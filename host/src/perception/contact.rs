@@ -11,7 +11,7 @@
 //!
 //! with γ = 1 and θ = 10 /m by default (CordViP's call site). A hand point at `v` itself has
 //! `D = 0`. The direction factor lies in [1, e^γ], so `D ≥ ‖h − v‖`: the search bounds whole
-//! cells of hand points (distance and angle to their bounding sphere) and evaluates the
+//! cells of hand points (the distance to their bounding sphere) and evaluates the
 //! exponential only for points that can still beat the best value. The result equals the
 //! brute-force minimum.
 
@@ -264,29 +264,28 @@ impl ContactMap {
         };
         let mut best = exact(g.point(hint.min(g.len() - 1)));
         let mut best_at = hint.min(g.len() - 1);
-        // Each cell is skipped if a lower bound of its values reaches the best so far: the
-        // distance to its bounding sphere, and, only when that does not suffice, the
-        // distance times the direction factor at the largest |cos| the sphere allows.
-        // Most cells are far: their squared distances are compared first, with a relative
-        // margin for rounding, against the first best (`best` only falls), for a chunk of
-        // cells at a time without branches (a branch a cell mispredicted on every few);
-        // the cells left are tested again with the current best, then exactly.
+        // Each cell is skipped if the distance to its bounding sphere reaches the best so
+        // far (squared, with a relative margin for rounding). Most cells are far: they are
+        // compared first against the first best (`best` only falls), a chunk of cells at
+        // a time without branches (a branch a cell mispredicted on every few); the cells
+        // left are tested again with the current best. The direction factor is left to
+        // the points' group test: bounding it over a cell's sphere (the largest |cos| the
+        // sphere allows) took three roots and two divisions a near cell, more than the
+        // group tests of the points it spared (the bench's map 0.245-0.257 → 0.226-0.233
+        // ms, minima, interleaved).
         let best0 = best;
         let probe = self.hand32.probe(v, n);
         for chunk in (0..self.spheres.len()).step_by(SPHERE_CHUNK) {
             let spheres = &self.spheres[chunk..(chunk + SPHERE_CHUNK).min(self.spheres.len())];
             let mut near_cells = 0u64;
             for (i, &(c, r)) in spheres.iter().enumerate() {
-                let reach = best0 + r;
-                // As in `sphere_may_beat` (a NaN would keep the cell).
-                let far = dist2(c, v) >= reach * reach * (1.0 + 1e-12);
-                near_cells |= u64::from(!far) << i;
+                near_cells |= u64::from(!sphere_far(c, r, v, best0)) << i;
             }
             while near_cells != 0 {
                 let ci = chunk + near_cells.trailing_zeros() as usize;
                 near_cells &= near_cells - 1;
                 let (c, r) = self.spheres[ci];
-                if sphere_may_beat(c, r, v, n, gamma, best)
+                if !sphere_far(c, r, v, best)
                     && let Some(t) =
                         self.scan_cell(ci, (v, n, probe), gamma, grouped, (&mut best, &mut best_at))
                 {
@@ -365,41 +364,13 @@ impl ContactMap {
     }
 }
 
-/// Whether a hand cell whose points lie in the sphere (`c`, `r`) may hold an aligned
-/// distance to `v` (normal `n`) below `best`: its distance to the sphere first (squared,
-/// with a relative margin for rounding, then exactly), then that distance times the
-/// direction factor at the largest |cos| the sphere allows.
+/// Whether every point of a hand cell inside the sphere (`c`, `r`) is at least `best`
+/// from `v`, so that none has an aligned distance below it (the direction factor is at
+/// least 1): squared, with a relative margin for rounding; a NaN keeps the cell.
 #[inline(always)]
-fn sphere_may_beat(c: Point3, r: f64, v: Point3, n: Point3, gamma: f64, best: f64) -> bool {
-    let rho2 = dist2(c, v);
+fn sphere_far(c: Point3, r: f64, v: Point3, best: f64) -> bool {
     let reach = best + r;
-    if rho2 >= reach * reach * (1.0 + 1e-12) {
-        return false;
-    }
-    let rho = rho2.sqrt();
-    let near = rho - r;
-    if near >= best {
-        return false;
-    }
-    if near <= 0.0 {
-        return true;
-    }
-    let dc = [c[0] - v[0], c[1] - v[1], c[2] - v[2]];
-    let cos_a = ((dc[0] * n[0] + dc[1] * n[1] + dc[2] * n[2]) / rho)
-        .abs()
-        .min(1.0);
-    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-    let sin_b = r / rho;
-    let cos_b = (1.0 - sin_b * sin_b).max(0.0).sqrt();
-    // The sphere spans angles within asin(r/rho) of its centre direction.
-    let cos_max = if sin_a <= sin_b {
-        1.0
-    } else {
-        cos_a * cos_b + sin_a * sin_b
-    };
-    // Kept unless the bound is proven to reach `best` (a NaN keeps it).
-    let reached = near * exp_lower(gamma * (1.0 - cos_max.min(1.0))) >= best;
-    !reached
+    dist2(c, v) >= reach * reach * (1.0 + 1e-12)
 }
 
 /// Cells whose bounding spheres are compared at once (bits of one mask).
