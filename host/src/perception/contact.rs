@@ -271,7 +271,7 @@ impl ContactMap {
         // left are tested again with the current best. The direction factor is left to
         // the points' group test: bounding it over a cell's sphere (the largest |cos| the
         // sphere allows) took three roots and two divisions a near cell, more than the
-        // group tests of the points it spared (the bench's map 0.245-0.257 → 0.226-0.233
+        // group tests of the points it spared (the bench's map 0.245-0.257 → 0.225-0.233
         // ms, minima, interleaved).
         let best0 = best;
         let probe = self.hand32.probe(v, n);

@@ -40,6 +40,8 @@ const U: f64 = 1.0 / 16_777_216.0;
 const MARGIN: f64 = 1e-5;
 /// Smallest `δ` (metres): keeps the squared thresholds above f32's smallest normal.
 const DELTA_FLOOR_M: f64 = 1e-15;
+// The margin covers the analysis's rounding (about 22u) with room to spare.
+const _: () = assert!(MARGIN >= 4.0 * 22.0 * U);
 
 /// The hand points (in the hand grid's sorted order) in f32, relative to the centre of
 /// their box, padded by a group so that every group loads whole.
@@ -61,8 +63,8 @@ pub(super) struct Hand32 {
 pub(super) struct Probe32 {
     v: [f32; 3],
     n: [f32; 3],
-    /// `δ` of the module docs (metres).
-    delta: f64,
+    /// `δ` of the module docs.
+    delta_m: f64,
     gamma: f32,
     /// `(1 + γ)²`.
     g1: f32,
@@ -125,22 +127,36 @@ impl Hand32 {
             v[1] - self.origin[1],
             v[2] - self.origin[2],
         ];
-        let reach = rel[0].abs().max(rel[1].abs()).max(rel[2].abs());
-        if reach.is_nan() || reach > REACH_MAX_M {
+        let offset_m = rel[0].abs().max(rel[1].abs()).max(rel[2].abs());
+        if offset_m.is_nan() || offset_m > REACH_MAX_M {
             return None;
         }
-        let delta =
-            (2.0 * 3f64.sqrt() * U * (self.half_m + reach) * (1.0 + 1e-6)).max(DELTA_FLOOR_M);
+        // The allowance of 10⁻⁶ covers the f64 rounding of the offsets and the terms of
+        // second order in u.
+        let delta_m =
+            (2.0 * 3f64.sqrt() * U * (self.half_m + offset_m) * (1.0 + 1e-6)).max(DELTA_FLOOR_M);
         let gamma = self.gamma;
         Some(Probe32 {
             v: rel.map(|c| c as f32),
             n: n.map(|c| c as f32),
-            delta,
+            delta_m,
             gamma: gamma as f32,
             g1: ((1.0 + gamma) * (1.0 + gamma)) as f32,
             spread: 1.0 + 2.0 * gamma,
         })
     }
+}
+
+/// The f32 thresholds of the tests at `best` (metres): `(best + δ)²` with the relative
+/// margin, and `best + (1 + 2γ)δ` (`spread` is `1 + 2γ`). Rounded to f32 by at most a
+/// relative `u`, inside the margin; an overflow to +∞ only sets bits.
+#[inline(always)]
+fn thresholds(best: f64, delta_m: f64, spread: f64) -> (f32, f32) {
+    let near = best + delta_m;
+    (
+        (near * near * (1.0 + MARGIN)) as f32,
+        (best + spread * delta_m) as f32,
+    )
 }
 
 /// The group of `c` that starts at `t`, if it lies within `c`.
@@ -159,11 +175,7 @@ impl Probe32 {
         else {
             return (1 << GROUP) - 1;
         };
-        let near = best + self.delta;
-        // Rounded to f32 below by at most a relative `u`, inside the margin; an
-        // overflow to +∞ only sets bits.
-        let b2 = (near * near * (1.0 + MARGIN)) as f32;
-        let reach = (best + self.spread * self.delta) as f32;
+        let (b2, reach) = thresholds(best, self.delta_m, self.spread);
         self.bits(x, y, z, b2, reach)
     }
 
@@ -260,6 +272,9 @@ mod tests {
         (gamma * (1.0 - (dot / d).abs().min(1.0))).exp() * d
     }
 
+    /// Whether [`Hand32::build`] uses the f32 test on this build.
+    const F32_BUILD: bool = cfg!(all(target_arch = "x86_64", target_feature = "avx2"));
+
     fn unit(r: &mut crate::rng::Rng) -> Point3 {
         let m = [r.normal(), r.normal(), r.normal()];
         let l = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
@@ -294,10 +309,10 @@ mod tests {
                 .collect();
             let mut g = Grid::default();
             g.build(&hand, 0.02).unwrap();
-            for gamma in [0.0, 1.0, 2.5, 40.0] {
+            for gamma in [0.0, 1.0, 2.5, 40.0, GAMMA_MAX] {
                 let mut h32 = Hand32::default();
                 h32.build(&g, gamma);
-                assert_eq!(h32.usable, cfg!(target_feature = "avx2"));
+                assert_eq!(h32.usable, F32_BUILD);
                 // The portable lanes on other builds.
                 h32.usable = h32.convert(&g, gamma);
                 assert!(h32.usable);
@@ -305,19 +320,24 @@ mod tests {
                     let t = r.below((g.len() - GROUP + 1) as u64) as usize;
                     let target = g.point(t + r.below(GROUP as u64) as usize);
                     let spread = [0.04, 0.5 + 4.0 * r.next_f64(), 0.04][scene];
+                    // Now and then on the hand point itself (value 0).
+                    let spread = if r.below(50) == 0 { 0.0 } else { spread };
                     let v = target.map(|c| c + r.normal() * spread);
                     let mut n = unit(&mut r);
                     if r.below(2) == 0 {
                         let d = dist2(target, v).sqrt();
-                        n = [0, 1, 2].map(|a| (target[a] - v[a]) / d);
+                        if d > 0.0 {
+                            n = [0, 1, 2].map(|a| (target[a] - v[a]) / d);
+                        }
                     }
                     let values: Vec<f64> = (0..GROUP)
                         .map(|l| aligned(g.point(t + l), v, n, gamma))
                         .collect();
                     let tie = aligned(target, v, n, gamma);
-                    let best = match r.below(3) {
-                        0 => tie * (1.0 + 1e-15),
-                        1 => tie,
+                    let best = match r.below(8) {
+                        0..=2 => tie * (1.0 + 1e-15),
+                        3..=4 => tie,
+                        5 => [0.0, 1e-30, f64::INFINITY][r.below(3) as usize],
                         _ => r.next_f64() * 2.0 * tie,
                     };
                     let p = h32.probe(v, n).unwrap();
@@ -327,10 +347,15 @@ mod tests {
                         lanes(&h32.y, t).unwrap(),
                         lanes(&h32.z, t).unwrap(),
                     );
-                    let near = best + p.delta;
-                    let b2 = (near * near * (1.0 + MARGIN)) as f32;
-                    let reach = (best + p.spread * p.delta) as f32;
+                    let (b2, reach) = thresholds(best, p.delta_m, p.spread);
                     assert_eq!(bits, p.bits_portable(x, y, z, b2, reach));
+                    // The f32 differences are within δ of the exact ones.
+                    for l in 0..GROUP {
+                        let h = g.point(t + l);
+                        let e = [x[l] - p.v[0], y[l] - p.v[1], z[l] - p.v[2]];
+                        let err = dist2(e.map(f64::from), [0, 1, 2].map(|a| h[a] - v[a]));
+                        assert!(err.sqrt() <= p.delta_m, "{} > δ {}", err.sqrt(), p.delta_m);
+                    }
                     for (l, &e) in values.iter().enumerate() {
                         let set = bits & (1 << l) != 0;
                         assert!(
@@ -349,23 +374,68 @@ mod tests {
         );
     }
 
-    /// Out of range: a large γ, or points too far from the hand's centre for f32.
+    /// The allowance δ is what keeps a point whose f32 offsets are rounded apart: hand
+    /// points at ±(256 + 1.001·2⁻¹⁶) m (their f32 values round up by almost 2⁻¹⁶) and an
+    /// object point 1 cm short of one, rounded down by almost 2⁻¹⁷, straight along its
+    /// normal, at a best just above its value. The bit is set, and a fifth of δ clears it
+    /// (the case's f32 error is 0.22 δ), so a δ five times too small fails here.
+    #[test]
+    fn the_allowance_keeps_a_point_rounded_apart() {
+        let x = 256.0 + 1.001 * 2f64.powi(-16);
+        let mut g = Grid::default();
+        g.build(&[[x, 0.0, 0.0], [-x, 0.0, 0.0]], 1.0).unwrap();
+        let t = (0..g.len()).find(|&t| g.point(t)[0] > 0.0).unwrap();
+        let v = [
+            ((256.0 - 0.01) / 2f64.powi(-16)).floor() * 2f64.powi(-16) + 0.999 * 2f64.powi(-17),
+            0.0,
+            0.0,
+        ];
+        let n = [1.0, 0.0, 0.0];
+        for gamma in [0.0, 1.0, GAMMA_MAX] {
+            let mut h32 = Hand32::default();
+            assert!(h32.convert(&g, gamma));
+            h32.usable = true;
+            let p = h32.probe(v, n).unwrap();
+            let best = aligned(g.point(t), v, n, gamma) * (1.0 + 1e-15);
+            let (x32, y32, z32) = (
+                lanes(&h32.x, t).unwrap(),
+                lanes(&h32.y, t).unwrap(),
+                lanes(&h32.z, t).unwrap(),
+            );
+            let with = |delta_m: f64| {
+                let (b2, reach) = thresholds(best, delta_m, p.spread);
+                p.bits_portable(x32, y32, z32, b2, reach) & 1
+            };
+            assert_eq!(p.may_beat(&h32, t, best) & 1, 1, "γ {gamma}");
+            assert_eq!(with(p.delta_m), 1, "γ {gamma}");
+            assert_eq!(
+                with(p.delta_m / 5.0),
+                0,
+                "γ {gamma}: the case must be sharp"
+            );
+        }
+    }
+
+    /// Out of range: a large γ, or points too far from the hand's centre for f32 (the
+    /// range checks run on every build; only AVX2 builds use the test).
     #[test]
     fn out_of_range_inputs_take_the_f64_test() {
         let hand: Vec<Point3> = (0..20).map(|i| [0.01 * f64::from(i), 0.0, 0.0]).collect();
         let mut g = Grid::default();
         g.build(&hand, 0.05).unwrap();
         let mut h32 = Hand32::default();
+        assert!(!h32.convert(&g, GAMMA_MAX * 2.0));
         h32.build(&g, GAMMA_MAX * 2.0);
         assert!(h32.probe([0.0; 3], [0.0, 0.0, 1.0]).is_none());
         h32.build(&g, 1.0);
-        assert_eq!(
-            h32.probe([0.0; 3], [0.0, 0.0, 1.0]).is_some(),
-            cfg!(target_feature = "avx2")
-        );
+        assert_eq!(h32.probe([0.0; 3], [0.0, 0.0, 1.0]).is_some(), F32_BUILD);
+        h32.usable = h32.convert(&g, 1.0);
+        assert!(h32.usable);
+        assert!(h32.probe([0.0; 3], [0.0, 0.0, 1.0]).is_some());
         assert!(h32.probe([2e4, 0.0, 0.0], [0.0, 0.0, 1.0]).is_none());
         let far: Vec<Point3> = vec![[0.0; 3], [3e4, 0.0, 0.0]];
         g.build(&far, 1e3).unwrap();
+        assert!(!h32.convert(&g, 1.0));
         h32.build(&g, 1.0);
         assert!(h32.probe([0.0; 3], [0.0, 0.0, 1.0]).is_none());
     }
