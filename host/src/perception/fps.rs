@@ -15,12 +15,14 @@
 //! their largest distance; all other distances provably cannot shrink. Every distance that
 //! is computed is computed exactly as in the plain algorithm, so the result is identical,
 //! not approximate. Everything on the per-pick path is structure-of-arrays and fixed-size:
-//! the box tests of all groups, of the leaves of a group and the updates of a leaf are
-//! loops without branches that the compiler vectorises, and which boxes to visit is a
-//! branch-free compaction of those tests.
+//! the box tests of the groups and of a group's leaves take four boxes a register and
+//! give bit masks of the boxes to visit ([`visit`]), and the update of a leaf is one
+//! fixed-size loop in four-lane registers.
 
 use super::Point3;
 use super::error::FilterError;
+
+mod visit;
 
 /// Points per leaf. The last leaf is padded (distance -inf, never picked), so that every
 /// leaf update is one fixed-size loop the compiler unrolls and vectorises. With 16 points
@@ -31,8 +33,10 @@ use super::error::FilterError;
 const LEAF: usize = 16;
 /// Leaves per group (the last group is padded with empty leaves).
 const GROUP: usize = 16;
-/// Groups are padded to a multiple of this, for the vectorised box tests.
+/// Groups are padded to a multiple of this, for the box tests four at a time (leaves
+/// are tested four at a time too).
 const GROUP_PAD: usize = 4;
+const _: () = assert!(GROUP.is_multiple_of(GROUP_PAD) && GROUP <= 32);
 const MORTON_BITS: u32 = 5;
 
 #[inline(always)]
@@ -198,9 +202,6 @@ pub struct FarthestPointSampler {
     leaves: Vec<LeafBoxes>,
     /// The groups.
     groups: Boxes<Vec<f64>>,
-    /// Scratch: lower bounds of the groups, and the groups to visit.
-    glb: Vec<f64>,
-    visit: Vec<u32>,
     perm: Vec<u32>,
     tmp: Vec<u32>,
     morton: super::morton::MortonSort,
@@ -373,61 +374,40 @@ impl FarthestPointSampler {
             }
             g.best[gi] = f64::INFINITY;
         }
-        self.glb.clear();
-        self.glb.resize(padded, 0.0);
-        self.visit.clear();
-        self.visit.resize(padded, 0);
     }
 
     /// Lowers the distances after picking `q` and returns the new largest distance.
     fn update(&mut self, q: Point3) -> f64 {
         let g = &mut self.groups;
         let ng = g.best.len();
-        // Squared distance from q to every group's box, then the groups where it is below
-        // the group's largest distance: elsewhere every point is at least as far from q as
-        // its current distance, and none can change.
-        for i in 0..ng {
-            let (gx, gy, gz) = (
-                gap(g.lo[0][i], g.hi[0][i], q[0]),
-                gap(g.lo[1][i], g.hi[1][i], q[1]),
-                gap(g.lo[2][i], g.hi[2][i], q[2]),
-            );
-            self.glb[i] = gx * gx + gy * gy + gz * gz;
-        }
-        let mut m = 0usize;
-        for i in 0..ng {
-            self.visit[m] = i as u32;
-            m += usize::from(self.glb[i] < g.best[i]);
-        }
-        for &gi in &self.visit[..m] {
-            let gi = gi as usize;
-            let leaves = &mut self.leaves[gi];
-            let mut lb = [0.0f64; GROUP];
-            for j in 0..GROUP {
-                let (gx, gy, gz) = (
-                    gap(leaves.lo[0][j], leaves.hi[0][j], q[0]),
-                    gap(leaves.lo[1][j], leaves.hi[1][j], q[1]),
-                    gap(leaves.lo[2][j], leaves.hi[2][j], q[2]),
-                );
-                lb[j] = gx * gx + gy * gy + gz * gz;
+        // The groups whose box is nearer to q (squared) than their largest distance, four
+        // at a time: elsewhere every point is at least as far from q as its current
+        // distance, and none can change. Visiting a group changes only its own largest
+        // distance, so testing a chunk after visiting earlier ones gives the same bits.
+        for at in (0..ng).step_by(GROUP_PAD) {
+            let mut groups = visit::four_to_visit(g, at, q);
+            while groups != 0 {
+                let gi = at + groups.trailing_zeros() as usize;
+                groups &= groups - 1;
+                let leaves = &mut self.leaves[gi];
+                let mut visit = 0u32;
+                for at in (0..GROUP).step_by(GROUP_PAD) {
+                    visit |= visit::four_to_visit(leaves, at, q) << at;
+                }
+                while visit != 0 {
+                    let j = visit.trailing_zeros() as usize;
+                    visit &= visit - 1;
+                    let li = gi * GROUP + j;
+                    leaves.best[j] = lower_leaf(
+                        &self.xs[li],
+                        &self.ys[li],
+                        &self.zs[li],
+                        &mut self.md[li],
+                        q,
+                    );
+                }
+                g.best[gi] = max_halving(&leaves.best);
             }
-            let mut list = [0usize; GROUP];
-            let mut k = 0usize;
-            for j in 0..GROUP {
-                list[k] = j;
-                k += usize::from(lb[j] < leaves.best[j]);
-            }
-            for &j in &list[..k] {
-                let li = gi * GROUP + j;
-                leaves.best[j] = lower_leaf(
-                    &self.xs[li],
-                    &self.ys[li],
-                    &self.zs[li],
-                    &mut self.md[li],
-                    q,
-                );
-            }
-            g.best[gi] = max_halving(&leaves.best);
         }
         let mut acc = [f64::NEG_INFINITY; GROUP_PAD];
         for chunk in g.best.chunks_exact(GROUP_PAD) {
