@@ -176,12 +176,17 @@ impl Probe32 {
             return (1 << GROUP) - 1;
         };
         let (b2, reach) = thresholds(best, self.delta_m, self.spread);
-        self.bits(x, y, z, b2, reach)
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+        let bits = self.bits_avx(x, y, z, b2, reach);
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+        let bits = self.bits_portable(x, y, z, b2, reach);
+        bits
     }
 
+    /// The lanes' bits, in one AVX register.
     #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
     #[inline(always)]
-    fn bits(
+    fn bits_avx(
         &self,
         x: &[f32; GROUP],
         y: &[f32; GROUP],
@@ -218,24 +223,13 @@ impl Probe32 {
         move_mask_m256(bitand_m256(near, aligned)) as u32
     }
 
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
-    #[inline(always)]
-    fn bits(
-        &self,
-        x: &[f32; GROUP],
-        y: &[f32; GROUP],
-        z: &[f32; GROUP],
-        b2: f32,
-        reach: f32,
-    ) -> u32 {
-        self.bits_portable(x, y, z, b2, reach)
-    }
-
-    /// [`Self::bits`] lane by lane (the lanes' operations in the same order).
+    /// The AVX test lane by lane (the lanes' operations in the same order, so the same
+    /// bits); the test itself on builds without AVX2.
     #[cfg_attr(
         all(target_arch = "x86_64", target_feature = "avx2", not(test)),
         allow(dead_code)
     )]
+    #[inline(always)]
     fn bits_portable(
         &self,
         x: &[f32; GROUP],
