@@ -201,16 +201,19 @@ fn reference(data: &Path, out_dir: &Path) -> Reference {
     }
 }
 
-fn ratio_line(name: &str, ours: (f64, f64), reference: Option<f64>, target: &str) {
+/// One row: our median and minimum, the reference's median, the ratio of the medians and,
+/// when the reference took turns with ours, the ratio of the minima.
+fn ratio_line(name: &str, ours: (f64, f64), reference: Option<(f64, Option<f64>)>, target: &str) {
     let (med, min) = ours;
     match reference {
-        Some(r) => println!(
-            "{name:<34} {med:9.3} {min:9.3} {r:10.3} {:8.1}x  {target}",
-            r / med
+        Some((r, r_min)) => println!(
+            "{name:<34} {med:9.3} {min:9.3} {r:10.3} {:8.1}x {:>9}  {target}",
+            r / med,
+            r_min.map_or("-".into(), |m| format!("{:.1}x", m / min))
         ),
         None => println!(
-            "{name:<34} {med:9.3} {min:9.3} {:>10} {:>9}  {target}",
-            "-", "-"
+            "{name:<34} {med:9.3} {min:9.3} {:>10} {:>9} {:>9}  {target}",
+            "-", "-", "-"
         ),
     }
 }
@@ -556,10 +559,14 @@ fn main() -> Result<()> {
              timed alone before ours, they are listed at the end"
         );
     }
-    println!("all times in ms, single thread; ratio = reference median / our median\n");
     println!(
-        "{:<34} {:>9} {:>9} {:>10} {:>9}  target",
-        "row", "median", "min", "reference", "ratio"
+        "all times in ms, single thread; ratio = reference median / our median; min ratio = \
+         reference minimum / our minimum (in turns only: the minima are the runs least \
+         disturbed by other load)\n"
+    );
+    println!(
+        "{:<34} {:>9} {:>9} {:>10} {:>9} {:>9}  target",
+        "row", "median", "min", "reference", "ratio", "min ratio"
     );
     let objects = ["A", "B"]
         .into_iter()
@@ -639,11 +646,10 @@ fn main() -> Result<()> {
     drop(jobs);
     assert_eq!(times.len(), 2 * JOBS_PER_OBJECT + 2, "one time per job");
     // Job `i`'s reference: in turns with ours if it ran so, else alone (or the anchor's).
-    let ref_of = |i: usize| {
-        times[i]
-            .reference
-            .map(|t| t.0)
-            .or_else(|| names[i].as_deref().and_then(r))
+    // With the reference's minimum when it took turns.
+    let ref_of = |i: usize| match times[i].reference {
+        Some((med, min)) => Some((med, Some(min))),
+        None => names[i].as_deref().and_then(r).map(|med| (med, None)),
     };
 
     let mut identity = Vec::new();
