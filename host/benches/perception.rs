@@ -9,7 +9,8 @@
 //! Every row is then timed again in turns with ours (the script's `--serve` mode), so that
 //! the machine's slow spells fall on both sides of a ratio alike; the times the reference
 //! took alone, before our runs, are printed at the end. Ratios are reference time / our
-//! time: the medians' ratio, and beside it the minima's, from the runs in turns. The identity of SOR, ROR, DBSCAN and FPS with Open3D is checked on the anchor
+//! time: the medians' ratio, and beside it the minima's, from the runs in turns. The
+//! identity of SOR, ROR, DBSCAN and FPS with Open3D is checked on the anchor
 //! intermediates and, with the live reference, on harder inputs.
 
 #![allow(
