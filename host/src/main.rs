@@ -12,7 +12,7 @@ fn main() -> ExitCode {
     match cli::run(args.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
-            eprintln!("error: {error:#}");
+            eprintln!("error: {}", cli::report(&error));
             ExitCode::FAILURE
         }
     }

@@ -242,6 +242,14 @@ fn bad_input_fails_with_a_message() {
             "{args:?}"
         );
     }
+    // The cause is in the message once, not once per level of the error chain.
+    let o = bin()
+        .args(["cloud", "stats", "missing.npy"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(stderr.matches("(os error 2)").count(), 1, "{stderr}");
+    assert!(stderr.contains("missing.npy"), "{stderr}");
     let good = d.join("c.npy");
     write_cloud(&good, &scene()).unwrap();
     let o = bin()

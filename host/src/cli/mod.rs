@@ -112,6 +112,25 @@ pub fn init_logging(verbose: u8) {
         .init();
 }
 
+/// The message printed for a failed command: the error and its causes, outermost first,
+/// joined by `": "`.
+///
+/// Many of the library's errors already end their own message with their cause's message
+/// (so that `to_string()` alone says everything) and also return that cause from
+/// `source()`. Printing the whole chain would then repeat it ("No such file or directory"
+/// twice), so a cause whose message the report already contains is left out.
+pub fn report(error: &anyhow::Error) -> String {
+    let mut text = error.to_string();
+    for cause in error.chain().skip(1) {
+        let message = cause.to_string();
+        if !text.contains(&message) {
+            text.push_str(": ");
+            text.push_str(&message);
+        }
+    }
+    text
+}
+
 /// Run a command.
 pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
@@ -131,5 +150,47 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Hand {
             hand: HandCommand::Allegro(args),
         } => hand_allegro::run(&args),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::report;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("cannot access {path}: {source}")]
+    struct Repeats {
+        path: &'static str,
+        source: std::io::Error,
+    }
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("config is bad")]
+    struct Silent {
+        source: std::io::Error,
+    }
+
+    fn io() -> std::io::Error {
+        std::io::Error::new(std::io::ErrorKind::NotFound, "no such file")
+    }
+
+    #[test]
+    fn a_cause_already_in_the_message_is_printed_once() {
+        let e = anyhow::Error::new(Repeats {
+            path: "a.ply",
+            source: io(),
+        })
+        .context("reading a.ply");
+        assert_eq!(
+            report(&e),
+            "reading a.ply: cannot access a.ply: no such file"
+        );
+    }
+
+    #[test]
+    fn a_cause_not_in_the_message_is_appended() {
+        let e = anyhow::Error::new(Silent { source: io() }).context("starting");
+        assert_eq!(report(&e), "starting: config is bad: no such file");
+        assert_eq!(report(&anyhow::anyhow!("plain")), "plain");
     }
 }
