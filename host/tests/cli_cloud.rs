@@ -250,6 +250,34 @@ fn bad_input_fails_with_a_message() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(stderr.matches("(os error 2)").count(), 1, "{stderr}");
     assert!(stderr.contains("missing.npy"), "{stderr}");
+    // A coordinate whose square overflows (a corrupt file) is named, not a panic.
+    let mut far = scene();
+    far[3][1] = -9.8e229;
+    let far_file = d.join("far.npy");
+    write_cloud(&far_file, &far).unwrap();
+    for args in [
+        vec!["cloud", "stats", p(&far_file)],
+        vec![
+            "cloud",
+            "dbscan",
+            "--in",
+            p(&far_file),
+            "--out",
+            p(&out),
+            "--eps",
+            "0.02",
+            "--min-points",
+            "3",
+        ],
+    ] {
+        let o = bin().args(&args).output().unwrap();
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            stderr.contains("point 3 has coordinate -9.8e229 m"),
+            "{stderr}"
+        );
+    }
     let good = d.join("c.npy");
     write_cloud(&good, &scene()).unwrap();
     let o = bin()

@@ -17,6 +17,19 @@ pub enum FilterError {
         /// Index of the point in the stage's input.
         index: usize,
     },
+    /// A point has a coordinate so large that squared distances would overflow (a
+    /// corrupt file, most likely: no cloud of a robot cell is within a factor 1e140 of it).
+    #[error(
+        "point {index} has coordinate {value:e} m, beyond ±{limit_m:e} m where squared distances overflow"
+    )]
+    CoordinateOutOfRange {
+        /// Index of the point in the stage's input.
+        index: usize,
+        /// The coordinate (metres).
+        value: f64,
+        /// The largest magnitude accepted (metres).
+        limit_m: f64,
+    },
     /// The cloud has more points than the 32-bit indices used inside the filters.
     #[error("cloud has {n} points; at most 4294967295 are supported")]
     TooManyPoints {

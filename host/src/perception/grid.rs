@@ -22,6 +22,10 @@ use super::error::FilterError;
 /// Largest number of cells along one axis. A coarser grid is used when the cloud's extent
 /// would need more (huge outlier coordinates); results do not change, only speed.
 const MAX_CELLS_PER_AXIS: f64 = (1u64 << 20) as f64;
+/// Largest coordinate magnitude (metres) the filters accept: the squared distance of
+/// any two points, at most `3 · (2 · 1e150)²`, is then finite in f64. Up to it the
+/// filters give Open3D's results; beyond it Open3D's distances are infinite.
+pub(crate) const MAX_ABS_COORDINATE_M: f64 = 1e150;
 /// Largest digit width of the radix sort.
 const RADIX_BITS: u32 = 11;
 /// Largest digit width of the radix sort of packed keys (see [`radix_sort`]).
@@ -722,6 +726,22 @@ pub(crate) fn bounds(points: &[Point3]) -> Result<(Point3, Point3), FilterError>
     if points.is_empty() {
         return Ok(([0.0; 3], [0.0; 3]));
     }
+    if (0..3).any(|a| lo3[a] < -MAX_ABS_COORDINATE_M || hi3[a] > MAX_ABS_COORDINATE_M) {
+        let (index, value) = points
+            .iter()
+            .enumerate()
+            .find_map(|(i, p)| {
+                p.iter()
+                    .find(|v| v.abs() > MAX_ABS_COORDINATE_M)
+                    .map(|&v| (i, v))
+            })
+            .unwrap_or((0, f64::NAN));
+        return Err(FilterError::CoordinateOutOfRange {
+            index,
+            value,
+            limit_m: MAX_ABS_COORDINATE_M,
+        });
+    }
     Ok((lo3, hi3))
 }
 
@@ -894,6 +914,35 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Coordinates up to the limit are accepted (with either sign); beyond it, where
+    /// squared distances overflow, the first such point is named.
+    #[test]
+    fn coordinates_beyond_the_limit_are_refused() {
+        let mut pts: Vec<Point3> = (0..30).map(|i| [f64::from(i) * 0.01, 0.2, 0.3]).collect();
+        pts[4][2] = -MAX_ABS_COORDINATE_M;
+        pts[9][0] = MAX_ABS_COORDINATE_M;
+        assert!(bounds(&pts).is_ok());
+        pts[21][1] = -9.8e229;
+        pts[25][0] = 1e200;
+        assert_eq!(
+            bounds(&pts),
+            Err(FilterError::CoordinateOutOfRange {
+                index: 21,
+                value: -9.8e229,
+                limit_m: MAX_ABS_COORDINATE_M
+            })
+        );
+        // A non-finite coordinate is reported as such, wherever it is.
+        pts[27][2] = f64::NAN;
+        assert_eq!(bounds(&pts), Err(FilterError::NonFinitePoint { index: 27 }));
+        let mut g = Grid::default();
+        pts[27][2] = 0.0;
+        assert!(matches!(
+            g.build(&pts, 0.05),
+            Err(FilterError::CoordinateOutOfRange { index: 21, .. })
+        ));
     }
 
     #[test]
