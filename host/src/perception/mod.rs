@@ -4,6 +4,11 @@
 //! Units and frames: every point is metres; clouds from cameras are in the robot base frame
 //! (z up). Each filter documents its exact, Open3D-compatible semantics in its module, and
 //! every filter keeps the input order of the points it keeps.
+//!
+//! Bad points: the filters, FPS and the contact map refuse a cloud with a NaN or infinite
+//! coordinate ([`FilterError::NonFinitePoint`]) or one beyond ±1e150 m, where squared
+//! distances overflow ([`FilterError::CoordinateOutOfRange`]); both name the first such
+//! point. The workspace crop drops such points instead, so the pipeline never sees them.
 
 // Geometry code indexes several per-axis arrays with one axis index (`for a in 0..3`);
 // iterator chains over three zipped arrays say the same thing less clearly.
