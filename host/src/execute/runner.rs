@@ -65,7 +65,7 @@ impl std::fmt::Debug for TaskRunner<'_> {
 }
 
 impl<'a> TaskRunner<'a> {
-    /// A runner for `task` (from [`select_library`]) with `library` in `cell`.
+    /// A runner for `task` (from [`super::select_library`]) with `library` in `cell`.
     pub fn new(
         cell: &'a CellConfig,
         exec: &ExecutionConfig,

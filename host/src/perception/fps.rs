@@ -16,7 +16,7 @@
 //! is computed is computed exactly as in the plain algorithm, so the result is identical,
 //! not approximate. Everything on the per-pick path is structure-of-arrays and fixed-size:
 //! the box tests of the groups and of a group's leaves take four boxes a register and
-//! give bit masks of the boxes to visit ([`visit`]), and the update of a leaf is one
+//! give bit masks of the boxes to visit (`visit`), and the update of a leaf is one
 //! fixed-size loop in four-lane registers.
 
 use super::Point3;

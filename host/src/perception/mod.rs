@@ -8,7 +8,8 @@
 //! Bad points: the filters, FPS and the contact map refuse a cloud with a NaN or infinite
 //! coordinate ([`FilterError::NonFinitePoint`]) or one beyond ±1e150 m, where squared
 //! distances overflow ([`FilterError::CoordinateOutOfRange`]); both name the first such
-//! point. The workspace crop drops such points instead, so the pipeline never sees them.
+//! point. The workspace crop drops non-finite points instead, as it drops any outside its
+//! box (whose bounds are finite), so the pipeline's later stages see neither kind.
 
 // Geometry code indexes several per-axis arrays with one axis index (`for a in 0..3`);
 // iterator chains over three zipped arrays say the same thing less clearly.

@@ -21,12 +21,12 @@
 //! the filter keeps the input order.
 //!
 //! How it is computed: the filter first takes every `avg` in f32 with a proven error bound
-//! ([`super::knn`]'s sums), bounds the threshold's error from those bounds, and decides
+//! (the `knn` module's sums), bounds the threshold's error from those bounds, and decides
 //! every point whose interval lies on one side of the threshold's interval. The intervals
 //! are nanometres wide, so that decides every point of a real cloud; if one is left
 //! undecided, the exact f64 search decides them all. Either way the kept set is the exact
 //! semantics' one. Both leave a bound of every point's k-th distance, which the pipeline's
-//! later stages use ([`super::count_bounds`]).
+//! later stages use (`count_bounds`).
 
 use super::Point3;
 use super::error::FilterError;

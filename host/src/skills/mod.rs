@@ -3,10 +3,10 @@
 //! | module | what it is |
 //! |---|---|
 //! | [`config`] | `[skills]`: contact threshold and window, approach frames, hand cloud |
-//! | [`segment`] | per-frame contact signal (hand cloud by FK, CordViP map) and keyframes |
+//! | [`segment`](mod@segment) | per-frame contact signal (hand cloud by FK, CordViP map) and keyframes |
 //! | [`build`] | segments, canonical frames and skills; demonstrations into a library |
-//! | [`library`] | the library: demonstrations, canonical objects, skills (10 Hz steps) |
-//! | [`file`] | the versioned, checksummed library file (`docs/skill-library.md`) |
+//! | [`library`](mod@library) | the library: demonstrations, canonical objects, skills (10 Hz steps) |
+//! | [`file`](mod@file) | the versioned, checksummed library file (`docs/skill-library.md`) |
 
 pub mod build;
 pub mod config;

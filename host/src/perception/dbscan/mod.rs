@@ -12,7 +12,7 @@
 //!
 //! The result is therefore order-independent and computed without a breadth-first search:
 //! core flags by early-exit counting on the grid, components by union-find over the cells
-//! ([`components`]: one linking pair per cell pair suffices, because a cell's cores are
+//! (`components`: one linking pair per cell pair suffices, because a cell's cores are
 //! already connected), and border labels as a minimum over core neighbours.
 
 mod components;
