@@ -78,6 +78,9 @@ impl StatisticalOutlierFilter {
         if points.is_empty() {
             return Ok(());
         }
+        // A point has at most n neighbours (itself included), as in Open3D's k-d tree
+        // search; clamping here also keeps buffers sized by k within the cloud's size.
+        let neighbors = neighbors.min(points.len());
         self.build_grid(points, neighbors)?;
         // The f32 means decide every point unless one lies within their error of the
         // threshold (rare: the band is a few nanometres wide); then the exact search.
@@ -476,5 +479,14 @@ mod tests {
             statistical_outlier_removal(&[[f64::NAN, 0.0, 0.0], [0.0; 3]], 3, 1.0),
             Err(FilterError::NonFinitePoint { index: 0 })
         );
+        // More neighbours than points: every point's n nearest, without buffers of k.
+        let pts: Vec<Point3> = (0..40)
+            .map(|i| [f64::from(i % 7) * 0.01, f64::from(i / 7) * 0.013, 0.0])
+            .collect();
+        let all = statistical_outlier_removal(&pts, pts.len(), 0.5).unwrap();
+        assert!(!all.is_empty() && all.len() < pts.len());
+        for k in [41, 1 << 32, usize::MAX] {
+            assert_eq!(statistical_outlier_removal(&pts, k, 0.5).unwrap(), all);
+        }
     }
 }
