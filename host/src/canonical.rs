@@ -69,6 +69,19 @@ pub enum CanonicalError {
         /// Index of the first bad point.
         index: usize,
     },
+    /// A coordinate is so large that squared distances would overflow (as the
+    /// perception filters refuse, `perception::FilterError::CoordinateOutOfRange`).
+    #[error(
+        "point {index} has coordinate {value:e} m, beyond ±{limit_m:e} m where squared distances overflow"
+    )]
+    OutOfRange {
+        /// Index of the first such point.
+        index: usize,
+        /// The coordinate (metres).
+        value: f64,
+        /// The largest magnitude accepted (metres).
+        limit_m: f64,
+    },
 }
 
 /// Wrap an angle to (-π, π].
@@ -89,6 +102,18 @@ pub fn horizontal_pca(points: &[Point3]) -> Result<HorizontalPca, CanonicalError
     }
     if let Some(index) = points.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
         return Err(CanonicalError::NonFinite { index });
+    }
+    let limit_m = crate::perception::MAX_ABS_COORDINATE_M;
+    if let Some((index, &value)) = points
+        .iter()
+        .enumerate()
+        .find_map(|(i, p)| p.iter().find(|v| v.abs() > limit_m).map(|v| (i, v)))
+    {
+        return Err(CanonicalError::OutOfRange {
+            index,
+            value,
+            limit_m,
+        });
     }
     let n = points.len() as f64;
     let mut centroid = [0.0; 3];
@@ -325,6 +350,14 @@ mod tests {
         assert_eq!(
             horizontal_pca(&[[0.0; 3], [f64::NAN, 0.0, 0.0]]),
             Err(CanonicalError::NonFinite { index: 1 })
+        );
+        assert_eq!(
+            horizontal_pca(&[[0.0; 3], [0.0, 1e150, 0.0], [0.0, 0.0, -2e200]]),
+            Err(CanonicalError::OutOfRange {
+                index: 2,
+                value: -2e200,
+                limit_m: 1e150
+            })
         );
         let single = horizontal_pca(&[[1.0, 2.0, 3.0]]).unwrap();
         assert_eq!(single.centroid, [1.0, 2.0, 3.0]);

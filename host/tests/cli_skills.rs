@@ -141,6 +141,27 @@ fn record_inspect_build_show_retrieve() {
         "{}",
         stderr(&out)
     );
+    // A stray far point is named, with the limit that refused it: up to where squares
+    // overflow, and 1e46 m off (which once hung the nearest-point search).
+    let first = &rec.frames[0].objects[0];
+    for far in [-3e200, 1e46, 2.5] {
+        let mut points = first.points.clone();
+        points[5][2] = far;
+        let f = d.join("far.npy");
+        write_cloud(&f, &points).unwrap();
+        let mut far_args = args.clone();
+        far_args[4] = format!("{}={}", first.label, f.display());
+        let out = bin().args(&far_args).output().unwrap();
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{far}: {err}");
+        assert!(
+            err.contains(&format!(
+                "point 5 of the observed cloud of object {:?}",
+                first.label
+            )) && err.contains("max_cloud_radius_m = 1 m"),
+            "{err}"
+        );
+    }
     std::fs::remove_dir_all(&d).ok();
 }
 

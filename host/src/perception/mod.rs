@@ -45,4 +45,5 @@ pub type Point3 = [f64; 3];
 
 pub use config::PerceptionConfig;
 pub use error::FilterError;
+pub(crate) use grid::MAX_ABS_COORDINATE_M;
 pub use pipeline::{DenoisePipeline, PipelineOutput};

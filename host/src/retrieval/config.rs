@@ -29,6 +29,10 @@ pub struct RetrievalConfig {
     /// Distance cap of the fields (m): farther points count this distance. Default 0.015:
     /// beyond it a candidate is poor whatever the exact value; a larger cap costs time.
     pub field_cap_m: f64,
+    /// Largest distance of a cloud's point from the cloud's centroid (m). Retrieval
+    /// compares object-sized clouds; a stray far point (a cloud that was not denoised)
+    /// would size the distance fields by its distance. Default 1.0.
+    pub max_cloud_radius_m: f64,
     /// Trust the skewness sign rule of the PCA axis: for an observable object whose two
     /// clouds both had their sign fixed by it, try only the PCA yaw difference. Default
     /// false: both θ and θ + π are tried and the Chamfer distance decides. A camera sees
@@ -48,6 +52,7 @@ impl Default for RetrievalConfig {
             rerank_tolerance: 0.15,
             field_cell_m: 0.004,
             field_cap_m: 0.015,
+            max_cloud_radius_m: 1.0,
             trust_pca_sign: false,
         }
     }
@@ -80,6 +85,7 @@ impl RetrievalConfig {
         for (name, v, lo, hi) in [
             ("field_cell_m", self.field_cell_m, 1e-4, 0.1),
             ("field_cap_m", self.field_cap_m, 1e-4, 0.5),
+            ("max_cloud_radius_m", self.max_cloud_radius_m, 0.01, 10.0),
         ] {
             if !(v.is_finite() && (lo..=hi).contains(&v)) {
                 return Err(format!(
@@ -87,9 +93,27 @@ impl RetrievalConfig {
                 ));
             }
         }
+        // The largest field a cloud within the radius can need (radius bins out to the
+        // radius plus the cap, height bins over twice that, every angular bin), so that
+        // no accepted cloud allocates more than MAX_FIELD_CELLS values.
+        let (r, cap, cell) = (self.max_cloud_radius_m, self.field_cap_m, self.field_cell_m);
+        let bins = super::field::Binning::new(self.yaw_hypotheses, cell, cap).bins();
+        let cells = ((r + cap) / cell + 1.0) * (2.0 * (r + cap) / cell + 1.0) * bins as f64;
+        if cells > MAX_FIELD_CELLS {
+            return Err(format!(
+                "retrieval.field_cell_m = {cell} m, max_cloud_radius_m = {r} m and \
+                 {} yaw hypotheses need distance fields of up to {cells:.3e} cells, more \
+                 than {MAX_FIELD_CELLS:e}: coarser cells, a smaller radius or fewer yaws",
+                self.yaw_hypotheses
+            ));
+        }
         Ok(())
     }
 }
+
+/// Most values of one distance field the configuration may call for (8 bytes each while
+/// it is built: 2 GiB).
+const MAX_FIELD_CELLS: f64 = (1u64 << 28) as f64;
 
 #[cfg(test)]
 mod tests {
@@ -123,9 +147,30 @@ mod tests {
                 field_cap_m: 2.0,
                 ..Default::default()
             },
+            RetrievalConfig {
+                max_cloud_radius_m: 0.0,
+                ..Default::default()
+            },
+            // Each in range, but fields of 1.4e10 cells together.
+            RetrievalConfig {
+                field_cell_m: 1e-4,
+                ..Default::default()
+            },
         ];
         for b in bad {
             assert!(b.validate().is_err(), "{b:?}");
         }
+        // The finest yaw set at the default radius and cells is refused by its size, and
+        // accepted for objects within 30 cm.
+        let fine = RetrievalConfig {
+            yaw_hypotheses: 3600,
+            ..Default::default()
+        };
+        assert!(fine.validate().unwrap_err().contains("cells"));
+        let small = RetrievalConfig {
+            max_cloud_radius_m: 0.3,
+            ..fine
+        };
+        assert_eq!(small.validate(), Ok(()));
     }
 }

@@ -54,7 +54,12 @@ pub struct RetrievalIndex {
     demos: Vec<Vec<Canonical>>,
 }
 
-fn check_cloud(points: &[Point3], what: impl Fn() -> String) -> Result<(), RetrievalError> {
+/// A cloud retrieval can take: non-empty, finite, and within `limit_m` of its centroid.
+fn check_cloud(
+    points: &[Point3],
+    limit_m: f64,
+    what: impl Fn() -> String,
+) -> Result<(), RetrievalError> {
     if points.is_empty() {
         return Err(RetrievalError::EmptyCloud { what: what() });
     }
@@ -62,6 +67,29 @@ fn check_cloud(points: &[Point3], what: impl Fn() -> String) -> Result<(), Retri
         return Err(RetrievalError::NonFinite {
             what: what(),
             index,
+        });
+    }
+    // Scaled before summing, so that no finite cloud overflows the centroid.
+    let n = points.len() as f64;
+    let c = points.iter().fold([0.0; 3], |c, p| {
+        [c[0] + p[0] / n, c[1] + p[1] / n, c[2] + p[2] / n]
+    });
+    // `hypot` does not overflow where the squares would.
+    let (index, distance_m) = points
+        .iter()
+        .map(|p| (p[0] - c[0]).hypot(p[1] - c[1]).hypot(p[2] - c[2]))
+        .enumerate()
+        .fold(
+            (0, 0.0),
+            |best, (i, d)| if d > best.1 { (i, d) } else { best },
+        );
+    // The points are finite, so every distance is a number (infinite at most).
+    if distance_m > limit_m {
+        return Err(RetrievalError::CloudTooLarge {
+            what: what(),
+            index,
+            distance_m,
+            limit_m,
         });
     }
     Ok(())
@@ -98,14 +126,17 @@ impl RetrievalIndex {
             }
             let mut row = Vec::with_capacity(clouds.len());
             for (o, points) in clouds.into_iter().enumerate() {
-                check_cloud(&points, || {
+                let what = || {
                     format!(
                         "canonical cloud of object {:?} in demonstration {d}",
                         objects[o]
                     )
+                };
+                check_cloud(&points, config.max_cloud_radius_m, what)?;
+                let pca = horizontal_pca(&points).map_err(|error| RetrievalError::Cloud {
+                    what: what(),
+                    error,
                 })?;
-                let pca =
-                    horizontal_pca(&points).map_err(|e| RetrievalError::Config(e.to_string()))?;
                 row.push(Canonical {
                     field: CylField::build(&points, &binning, Layout::QueryRotatedByMinusTheta),
                     bins: binning.bin_points(&points),
@@ -177,9 +208,12 @@ impl RetrievalIndex {
                     label: label.clone(),
                 });
             }
-            check_cloud(obs.points, || format!("observed cloud of object {label:?}"))?;
-            let pca =
-                horizontal_pca(obs.points).map_err(|e| RetrievalError::Config(e.to_string()))?;
+            let what = || format!("observed cloud of object {label:?}");
+            check_cloud(obs.points, self.config.max_cloud_radius_m, what)?;
+            let pca = horizontal_pca(obs.points).map_err(|error| RetrievalError::Cloud {
+                what: what(),
+                error,
+            })?;
             let c = pca.centroid;
             let centred: Vec<Point3> = obs
                 .points

@@ -172,6 +172,29 @@ pub enum RetrievalError {
         /// First bad point.
         index: usize,
     },
+    /// A cloud has a point farther from its centroid than the configuration allows.
+    #[error(
+        "point {index} of the {what} is {distance_m:.3e} m from the cloud's centroid; retrieval takes object clouds within retrieval.max_cloud_radius_m = {limit_m} m (denoise it first: dexmulti cloud denoise)"
+    )]
+    CloudTooLarge {
+        /// Which cloud.
+        what: String,
+        /// The farthest point.
+        index: usize,
+        /// Its distance from the centroid (m).
+        distance_m: f64,
+        /// `max_cloud_radius_m`.
+        limit_m: f64,
+    },
+    /// A cloud whose canonical frame cannot be computed (a coordinate so large that its
+    /// square overflows).
+    #[error("the {what}: {error}")]
+    Cloud {
+        /// Which cloud.
+        what: String,
+        /// Why.
+        error: crate::canonical::CanonicalError,
+    },
     /// An observed cloud's label is not an object of the library.
     #[error("object {label:?} is not in the library (objects: {known:?})")]
     UnknownObject {

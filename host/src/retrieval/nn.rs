@@ -10,6 +10,14 @@
 
 use crate::canonical::Point3;
 
+/// Largest number of cells along an axis.
+const MAX_DIM: usize = 1024;
+/// A query farther than this many cells from the grid's corner along an axis is compared
+/// with every point: its cell index would lose the fractional precision the shell
+/// search's stopping rule needs (and saturate the integer cell far enough out, where the
+/// shells never reached it: a cloud 1e46 m off searched for minutes).
+const FAR_CELLS: f64 = (1u64 << 20) as f64;
+
 /// `floor(x)` as an integer, saturating (NaN gives 0). Without SSE4.1 `f64::floor` is a
 /// library call; this is a few instructions in the hot loops.
 #[inline]
@@ -69,12 +77,18 @@ impl NnGrid {
         // Surface clouds: cells of about the mean point spacing on a box's surface
         // (area ~ 2(xy + yz + xz)), so a query's own shell usually holds its neighbour.
         let area = 2.0 * (ext[0] * ext[1] + ext[1] * ext[2] + ext[0] * ext[2]);
-        let mut h = (0.8 * (area / points.len().max(1) as f64).sqrt()).max(1e-4);
-        let mut dims = ext.map(|e| (floor_i64(e / h).max(0) as usize + 1).min(1024));
+        // Cells no smaller than the extent allows with MAX_DIM per axis: a point must lie
+        // in its cell's box (the shell search's bound), never be clamped into the last
+        // cell from beyond it (a far outlier stretches the extent).
+        let widest = ext[0].max(ext[1]).max(ext[2]);
+        let mut h = (0.8 * (area / points.len().max(1) as f64).sqrt())
+            .max(1e-4)
+            .max(widest / (MAX_DIM - 2) as f64);
+        let mut dims = ext.map(|e| (floor_i64(e / h).max(0) as usize + 1).min(MAX_DIM));
         // Bound the memory for volumetric clouds: at most ~8 cells per point.
         while dims[0] * dims[1] * dims[2] > 8 * points.len() + 1000 {
             h *= 1.25;
-            dims = ext.map(|e| (floor_i64(e / h).max(0) as usize + 1).min(1024));
+            dims = ext.map(|e| (floor_i64(e / h).max(0) as usize + 1).min(MAX_DIM));
         }
         let cells = dims[0] * dims[1] * dims[2];
         let inv_h = 1.0 / h;
@@ -163,6 +177,11 @@ impl NnGrid {
         // Unclamped cell of the query (it may lie outside the grid) and the query's
         // smallest distance to a face of that cell.
         let f = [0, 1, 2].map(|a| (q[a] - self.lo[a]) * self.inv_h);
+        if f.iter().any(|v| v.is_nan() || v.abs() > FAR_CELLS) {
+            let mut best = f64::INFINITY;
+            self.scan_cells(q, 0, self.dims.iter().product::<usize>() - 1, &mut best);
+            return best;
+        }
         let cell = f.map(floor_i64);
         let mut margin_cells: f64 = 0.5;
         for a in 0..3 {
@@ -343,6 +362,48 @@ mod tests {
             // each point is its own nearest neighbour
             for p in pts.iter().take(50) {
                 assert_eq!(g.nearest_d2(*p, f64::INFINITY), 0.0);
+            }
+        }
+    }
+
+    /// Queries millions of cells away (up to where squared distances overflow), and a
+    /// cloud whose far outlier stretches it over more than `MAX_DIM` cells of its
+    /// spacing: the exact minimum, as a scan of every point gives.
+    #[test]
+    fn far_queries_and_stretched_clouds_equal_brute_force() {
+        let mut rng = Rng::seed_from_u64(12);
+        let mut pts: Vec<Point3> = (0..500)
+            .map(|_| {
+                [
+                    rng.normal() * 0.05,
+                    rng.normal() * 0.02,
+                    rng.next_f64() * 0.1,
+                ]
+            })
+            .collect();
+        let g = NnGrid::new(&pts);
+        for q in [
+            [1e46, 0.0, 0.0],
+            [-3.0e4, 0.01, 2.0e3],
+            [0.0, 0.0, -1e150],
+            [2e5, -7e5, 1e300],
+        ] {
+            assert_eq!(g.nearest_d2(q, f64::INFINITY), brute(&pts, q), "{q:?}");
+        }
+        for far in [30.0, 1e3, 1e9, 1e46] {
+            pts[17] = [far, -0.5 * far, 0.01];
+            let g = NnGrid::new(&pts);
+            assert!(g.dims.iter().all(|&d| d <= MAX_DIM));
+            for i in 0..200 {
+                let scale = [0.1, 1.0, far][i % 3];
+                let q = [rng.normal() * scale, rng.normal() * 0.1, rng.normal() * 0.1];
+                assert_eq!(
+                    g.nearest_d2(q, f64::INFINITY),
+                    brute(&pts, q),
+                    "{far} {q:?}"
+                );
+                let p = pts[(i * 7) % pts.len()];
+                assert_eq!(g.nearest_d2(p, f64::INFINITY), 0.0, "{far} {p:?}");
             }
         }
     }
