@@ -331,19 +331,24 @@ mod tests {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// `n` points of an object-sized blob (about 10 × 4 × 10 cm).
+    fn object_blob(rng: &mut Rng, n: usize) -> Vec<Point3> {
+        (0..n)
+            .map(|_| {
+                [
+                    rng.normal() * 0.05,
+                    rng.normal() * 0.02,
+                    rng.next_f64() * 0.1,
+                ]
+            })
+            .collect()
+    }
+
     #[test]
     fn equals_brute_force_inside_and_far_outside_the_cloud() {
         let mut rng = Rng::seed_from_u64(11);
         for n in [1usize, 2, 7, 100, 600] {
-            let pts: Vec<Point3> = (0..n)
-                .map(|_| {
-                    [
-                        rng.normal() * 0.05,
-                        rng.normal() * 0.02,
-                        rng.next_f64() * 0.1,
-                    ]
-                })
-                .collect();
+            let pts = object_blob(&mut rng, n);
             let g = NnGrid::new(&pts);
             assert_eq!(g.len(), n);
             for i in 0..300 {
@@ -372,15 +377,7 @@ mod tests {
     #[test]
     fn far_queries_and_stretched_clouds_equal_brute_force() {
         let mut rng = Rng::seed_from_u64(12);
-        let mut pts: Vec<Point3> = (0..500)
-            .map(|_| {
-                [
-                    rng.normal() * 0.05,
-                    rng.normal() * 0.02,
-                    rng.next_f64() * 0.1,
-                ]
-            })
-            .collect();
+        let mut pts = object_blob(&mut rng, 500);
         let g = NnGrid::new(&pts);
         for q in [
             [1e46, 0.0, 0.0],
