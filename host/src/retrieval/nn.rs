@@ -405,6 +405,21 @@ mod tests {
         }
     }
 
+    /// Two far points whose rows differ, beyond 1024 cells of the blob's spacing along z:
+    /// clamped into the last cell row, the row of the second was skipped by its box's
+    /// gap (farther than the first point's distance) and its own query found the first.
+    #[test]
+    fn points_beyond_the_cell_limit_keep_their_cells() {
+        let mut rng = Rng::seed_from_u64(13);
+        let mut pts = object_blob(&mut rng, 5000);
+        pts.push([0.0, 0.0, 1e4]);
+        pts.push([0.0, 10.0, 1e4]);
+        let g = NnGrid::new(&pts);
+        for q in [[0.0, 10.0, 1e4], [0.0, 9.0, 1e4 - 3.0], [0.1, 0.0, 1e4]] {
+            assert_eq!(g.nearest_d2(q, f64::INFINITY), brute(&pts, q), "{q:?}");
+        }
+    }
+
     #[test]
     fn give_up_returns_a_value_at_least_the_threshold_or_the_exact_one() {
         let mut rng = Rng::seed_from_u64(5);
