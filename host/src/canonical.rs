@@ -103,16 +103,11 @@ pub fn horizontal_pca(points: &[Point3]) -> Result<HorizontalPca, CanonicalError
     if let Some(index) = points.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
         return Err(CanonicalError::NonFinite { index });
     }
-    let limit_m = crate::perception::MAX_ABS_COORDINATE_M;
-    if let Some((index, &value)) = points
-        .iter()
-        .enumerate()
-        .find_map(|(i, p)| p.iter().find(|v| v.abs() > limit_m).map(|v| (i, v)))
-    {
+    if let Some((index, value)) = crate::perception::first_out_of_range(points) {
         return Err(CanonicalError::OutOfRange {
             index,
             value,
-            limit_m,
+            limit_m: crate::perception::MAX_ABS_COORDINATE_M,
         });
     }
     let n = points.len() as f64;

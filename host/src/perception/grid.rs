@@ -26,6 +26,15 @@ const MAX_CELLS_PER_AXIS: f64 = (1u64 << 20) as f64;
 /// any two points, at most `3 · (2 · 1e150)²`, is then finite in f64. Up to it the
 /// filters give Open3D's results; beyond it Open3D's distances are infinite.
 pub(crate) const MAX_ABS_COORDINATE_M: f64 = 1e150;
+
+/// The first point with a coordinate beyond ±[`MAX_ABS_COORDINATE_M`], and that coordinate.
+pub(crate) fn first_out_of_range(points: &[Point3]) -> Option<(usize, f64)> {
+    points.iter().enumerate().find_map(|(i, p)| {
+        p.iter()
+            .find(|v| v.abs() > MAX_ABS_COORDINATE_M)
+            .map(|&v| (i, v))
+    })
+}
 /// Largest digit width of the radix sort.
 const RADIX_BITS: u32 = 11;
 /// Largest digit width of the radix sort of packed keys (see [`radix_sort`]).
@@ -727,15 +736,7 @@ pub(crate) fn bounds(points: &[Point3]) -> Result<(Point3, Point3), FilterError>
         return Ok(([0.0; 3], [0.0; 3]));
     }
     if (0..3).any(|a| lo3[a] < -MAX_ABS_COORDINATE_M || hi3[a] > MAX_ABS_COORDINATE_M) {
-        let (index, value) = points
-            .iter()
-            .enumerate()
-            .find_map(|(i, p)| {
-                p.iter()
-                    .find(|v| v.abs() > MAX_ABS_COORDINATE_M)
-                    .map(|&v| (i, v))
-            })
-            .unwrap_or((0, f64::NAN));
+        let (index, value) = first_out_of_range(points).unwrap_or((0, f64::NAN));
         return Err(FilterError::CoordinateOutOfRange {
             index,
             value,

@@ -45,5 +45,5 @@ pub type Point3 = [f64; 3];
 
 pub use config::PerceptionConfig;
 pub use error::FilterError;
-pub(crate) use grid::MAX_ABS_COORDINATE_M;
+pub(crate) use grid::{MAX_ABS_COORDINATE_M, first_out_of_range};
 pub use pipeline::{DenoisePipeline, PipelineOutput};
