@@ -198,7 +198,7 @@ fn reference(data: &Path, out_dir: &Path) -> Reference {
         times,
         live: false,
         out_dir: out_dir.to_path_buf(),
-        note: "NOT measured now: no Python with open3d/fpsample found; figures from perception_anchor.json (single mode)".into(),
+        note: "NOT measured now (no Python with open3d and fpsample found, or the run failed: see above); figures from perception_anchor.json (single mode), taken on another machine, so these ratios are not same-run ratios".into(),
     }
 }
 

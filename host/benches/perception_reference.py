@@ -16,7 +16,8 @@ and both sides are measured under the same load: each stdin line `time NAME WARM
 and answers `times <ms> ...` (or `error ...`); `quit`, an empty line or the end of input
 ends it.
 
-Needs numpy, open3d (and the libusb-1.0-0 system library), fpsample.
+Needs numpy, open3d, fpsample, and libusb-1.0 for Open3D's wheel: the system's
+libusb-1.0-0, else the copy in the pinned libusb-package wheel.
 """
 import os
 import sys
@@ -52,7 +53,27 @@ def row(name, ms):
     print("time %s %.6f" % (name, ms), flush=True)
 
 
+def preload_libusb():
+    """Open3D's wheel links libusb-1.0.so.0, which a fresh Debian does not have. Where the
+    system lacks it, the copy in the libusb-package wheel (requirements.txt) is loaded
+    first: the dynamic linker then finds that soname already loaded."""
+    import ctypes
+    import importlib.util
+    try:
+        ctypes.CDLL("libusb-1.0.so.0", mode=ctypes.RTLD_GLOBAL)
+        return
+    except OSError:
+        pass
+    spec = importlib.util.find_spec("libusb_package")
+    for d in (spec.submodule_search_locations or []) if spec else []:
+        path = os.path.join(d, "libusb-1.0.so")
+        if os.path.isfile(path):
+            ctypes.CDLL(path, mode=ctypes.RTLD_GLOBAL)
+            return
+
+
 def open3d():
+    preload_libusb()
     import open3d as o3d
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
     o3d.utility.set_max_threads(1)
