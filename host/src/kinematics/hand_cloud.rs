@@ -85,6 +85,14 @@ fn prepare<'m>(
             (total, Some((m, cum)))
         }
     };
+    // Sizes are finite (checked at load), but a mesh's coordinates or a primitive's size
+    // can be large enough for the area to overflow, which would break the area weights.
+    if !area.is_finite() {
+        return Err(KinematicsError::InvalidModel(format!(
+            "link {link:?}: a {} of surface area {area} m² (coordinates too large to sample)",
+            g.shape.kind()
+        )));
+    }
     Ok(Prepared {
         origin: g.origin,
         shape: &g.shape,
@@ -338,5 +346,32 @@ mod tests {
         // collision set is empty: no points, no error
         let h = HandPointCloud::sample(&m, &t, GeometrySet::Collision, 10, 0, None).unwrap();
         assert!(h.is_empty());
+    }
+
+    #[test]
+    fn an_overflowing_area_is_an_error_not_nan_weights() {
+        // Finite sizes whose area overflows f64: the weights would be inf and NaN.
+        let text = r#"<robot name="s"><link name="a"><visual><geometry><box size="1e200 1e200 1"/></geometry></visual></link></robot>"#;
+        let m = RobotModel::from_urdf_str(text, None, &PackageMap::new()).unwrap();
+        let t = KinematicTree::from_model(&m).unwrap();
+        let err = HandPointCloud::sample(&m, &t, GeometrySet::Visual, 10, 0, None).unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            msg.contains(r#"link "a": a box of surface area inf"#),
+            "{msg}"
+        );
+        // The same through a mesh file: an ASCII STL with coordinates near f64's limit.
+        let dir = std::env::temp_dir().join(format!("dexmulti-area-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let stl = "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1e300 0 0\nvertex 0 1e300 0\nendloop\nendfacet\nendsolid s\n";
+        std::fs::write(dir.join("big.stl"), stl).unwrap();
+        let text = r#"<robot name="s"><link name="a"><visual><geometry><mesh filename="big.stl"/></geometry></visual></link></robot>"#;
+        let m = RobotModel::from_urdf_str(text, Some(&dir), &PackageMap::new()).unwrap();
+        let t = KinematicTree::from_model(&m).unwrap();
+        let msg = HandPointCloud::sample(&m, &t, GeometrySet::Visual, 10, 0, None)
+            .unwrap_err()
+            .to_string();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(msg.contains("a mesh of surface area inf"), "{msg}");
     }
 }

@@ -128,6 +128,10 @@ pub fn parse_stl(bytes: &[u8]) -> Result<TriMesh, MeshError> {
 }
 
 fn parse_binary_stl(body: &[u8], n: usize) -> Result<TriMesh, MeshError> {
+    // As for ASCII files: a mesh without triangles has no surface to sample.
+    if n == 0 {
+        return Err(malformed("stl", "no facets (binary, count 0)"));
+    }
     let mut mesh = TriMesh {
         vertices: Vec::with_capacity(3 * n),
         triangles: Vec::with_capacity(n),
@@ -299,6 +303,11 @@ mod tests {
         let tri = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
         let b = binary_stl(b"bin", &[tri]);
         assert!(parse_stl(&b[..b.len() - 1]).is_err(), "truncated binary");
+        // 84 bytes with a count of 0 is a well-formed binary file without a surface.
+        let empty = binary_stl(b"bin", &[]);
+        assert_eq!(empty.len(), 84);
+        let err = parse_stl(&empty).unwrap_err().to_string();
+        assert!(err.contains("no facets"), "{err}");
     }
 
     #[test]

@@ -15,6 +15,7 @@ pub mod model;
 pub mod models;
 pub mod transform;
 pub mod tree;
+mod urdf_numbers;
 
 pub use error::KinematicsError;
 pub use hand_cloud::{GeometrySet, HandPointCloud};

@@ -6,7 +6,9 @@
 //! subdirectory `PKG`, or the ancestor itself when it is named `PKG`), then relative to the
 //! URDF's directory; `file://` and plain relative paths are relative to the URDF's
 //! directory. An unresolved mesh is kept as a reference and reported when it is loaded, so
-//! that kinematics work without the mesh files.
+//! that kinematics work without the mesh files. Every number read is checked at load
+//! (finite origins, sizes not negative, ordered limits: `urdf_numbers.rs`), so a bad file
+//! fails here, naming its link or joint, and not later as a NaN pose.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -50,6 +52,19 @@ pub enum Shape {
         /// Per-axis scale.
         scale: Vec3,
     },
+}
+
+impl Shape {
+    /// The URDF element's name: `box`, `sphere`, `cylinder`, `capsule` or `mesh`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Shape::Box { .. } => "box",
+            Shape::Sphere { .. } => "sphere",
+            Shape::Cylinder { .. } => "cylinder",
+            Shape::Capsule { .. } => "capsule",
+            Shape::Mesh { .. } => "mesh",
+        }
+    }
 }
 
 /// A shape placed in a link frame.
@@ -216,6 +231,7 @@ impl RobotModel {
         base: Option<&Path>,
         packages: &PackageMap,
     ) -> Result<Self, KinematicsError> {
+        super::urdf_numbers::check(robot)?;
         let invalid = |m: String| KinematicsError::InvalidModel(m);
         let mut index = BTreeMap::new();
         let mut links = Vec::with_capacity(robot.links.len());
