@@ -2,14 +2,17 @@
 //! 10,000 steps at 30 Hz, 8 states, 4 measurements; the anchor's Q, R, P0 and x0).
 //!
 //! Prints: ns per predict + update (median of repeated whole-track runs), the ratio to
-//! filterpy measured in the same run when `DEXMULTI_BENCH_PYTHON` names an interpreter
-//! with numpy + filterpy (else to the stored anchor figure, 18 µs, labelled as such), the
+//! filterpy measured in the same run when a Python with numpy + filterpy is found
+//! (`DEXMULTI_BENCH_PYTHON`, else `<workspace>/.venv-bench`, which `scripts/bench` sets up) (else to the stored anchor figure, 18 µs, labelled as such), the
 //! position and yaw RMS errors against `kf_truth.npy`, the largest difference to the
 //! reference's final state, and the cost of a whole `ObjectEstimator::update` step.
 //!
 //! `cargo bench -p dexmulti --bench estimation`. Timings are printed, never asserted.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+#[path = "common/reference_python.rs"]
+mod reference_python;
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
@@ -71,14 +74,14 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 fn python_reference(dir: &Path) -> Option<(f64, Vec<f64>)> {
-    let python = std::env::var("DEXMULTI_BENCH_PYTHON").ok()?;
+    let python = reference_python::reference_python("DEXMULTI_BENCH_PYTHON")?;
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("benches/python/ekf_reference.py");
     let out = Command::new(&python)
         .arg(&script)
         .arg(dir)
         .arg("3")
         .output()
-        .map_err(|e| eprintln!("filterpy reference: cannot run {python}: {e}"))
+        .map_err(|e| eprintln!("filterpy reference: cannot run {}: {e}", python.display()))
         .ok()?;
     if !out.status.success() {
         eprintln!(
@@ -172,7 +175,7 @@ fn main() {
             );
         }
         None => println!(
-            "  filterpy not run (set DEXMULTI_BENCH_PYTHON to a python with numpy + filterpy); \
+            "  filterpy not run (run scripts/bench once, or set DEXMULTI_BENCH_PYTHON to a python with numpy + filterpy); \
              ratio to the STORED anchor figure {ANCHOR_FILTERPY_US:.1} µs: {:.0}x",
             ANCHOR_FILTERPY_US * 1e3 / ns
         ),

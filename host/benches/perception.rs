@@ -4,7 +4,7 @@
 //! Times are wall-clock medians of repeated runs after warm-up (and the minimum, less
 //! sensitive to other processes on a shared machine). The Open3D / fpsample / NumPy
 //! reference is measured in the same run by `perception_reference.py` when a Python with
-//! open3d and fpsample is found (`DEXMULTI_REF_PYTHON`, else `<workspace>/.venv/bin/python`);
+//! open3d and fpsample is found (`DEXMULTI_REF_PYTHON`, else `<workspace>/.venv-bench`);
 //! otherwise the figures of `perception_anchor.json` are used, and the printout says so.
 //! Every row is then timed again in turns with ours (the script's `--serve` mode), so that
 //! the machine's slow spells fall on both sides of a ratio alike; the times the reference
@@ -19,6 +19,9 @@
     clippy::panic,
     clippy::print_stdout
 )]
+
+#[path = "common/reference_python.rs"]
+mod reference_python;
 
 use std::collections::BTreeMap;
 use std::io::{BufRead as _, BufReader, Write as _};
@@ -110,11 +113,7 @@ struct Reference {
 }
 
 fn python() -> Option<PathBuf> {
-    if let Ok(p) = std::env::var("DEXMULTI_REF_PYTHON") {
-        return Some(PathBuf::from(p));
-    }
-    let venv = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
-    venv.is_file().then_some(venv)
+    reference_python::reference_python("DEXMULTI_REF_PYTHON")
 }
 
 fn reference_script() -> PathBuf {

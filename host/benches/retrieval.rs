@@ -4,8 +4,8 @@
 //! Prints the fast search's median time on one core, checks that its (i*, θ*) equal the
 //! exact brute-force Chamfer argmin (pairwise, f64) in shared-yaw mode (the anchor's
 //! objective) and per-object mode, and prints the ratio to scipy's cKDTree loop: measured
-//! in the same run when `DEXMULTI_BENCH_PYTHON` names a Python with numpy and scipy
-//! (`benches/python/retrieval_reference.py`), otherwise against the stored anchor figure.
+//! in the same run when a Python with numpy and scipy is found (`DEXMULTI_BENCH_PYTHON`,
+//! else `<workspace>/.venv-bench`; `benches/python/retrieval_reference.py`), otherwise against the stored anchor figure.
 //!
 //! `cargo bench -p dexmulti --bench retrieval`
 
@@ -15,6 +15,9 @@
     clippy::panic,
     clippy::needless_range_loop
 )]
+
+#[path = "common/reference_python.rs"]
+mod reference_python;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -108,7 +111,7 @@ fn brute(lib: &[Vec<Vec<Point3>>], obs: &[Vec<Point3>], yaws: usize) -> [(usize,
 }
 
 fn python_reference(dir: &Path) -> Option<f64> {
-    let python = std::env::var_os("DEXMULTI_BENCH_PYTHON")?;
+    let python = reference_python::reference_python("DEXMULTI_BENCH_PYTHON")?;
     let script =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/python/retrieval_reference.py");
     let out = std::process::Command::new(python)
@@ -249,7 +252,7 @@ fn main() {
         ),
         None => println!(
             "ratio to the stored anchor figure (scipy cKDTree {ANCHOR_SCIPY_MS} ms, not measured \
-             in this run; set DEXMULTI_BENCH_PYTHON): {:.0}x",
+             in this run; run scripts/bench once, or set DEXMULTI_BENCH_PYTHON): {:.0}x",
             ANCHOR_SCIPY_MS / fast_ms
         ),
     }
