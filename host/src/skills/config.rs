@@ -3,6 +3,10 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The most surface samples per hand link: about 210,000 points on the 21 links, against
+/// the default's 1,000. A value of 10^12 sampled for minutes and then exhausted memory.
+pub const MAX_HAND_POINTS_PER_LINK: usize = 10_000;
+
 /// Skill segmentation parameters (DESIGN.md step 2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -19,7 +23,8 @@ pub struct SkillsConfig {
     /// 10 Hz), the project's choice; clipped at the previous skill's keyframe.
     pub approach_frames: usize,
     /// Surface samples per hand link for the hand point cloud. Default 48: about 1,000
-    /// points on the 21 links of the Allegro and LEAP models.
+    /// points on the 21 links of the Allegro and LEAP models. At most
+    /// [`MAX_HAND_POINTS_PER_LINK`].
     pub hand_points_per_link: usize,
     /// Seed of the hand cloud's surface sampling (reproducible segmentation). Default 0.
     pub hand_cloud_seed: u64,
@@ -49,8 +54,11 @@ impl SkillsConfig {
         if self.contact_window_frames == 0 {
             return Err("skills.contact_window_frames must be at least 1".into());
         }
-        if self.hand_points_per_link == 0 {
-            return Err("skills.hand_points_per_link must be at least 1".into());
+        if !(1..=MAX_HAND_POINTS_PER_LINK).contains(&self.hand_points_per_link) {
+            return Err(format!(
+                "skills.hand_points_per_link must be in 1..={MAX_HAND_POINTS_PER_LINK}, got {}",
+                self.hand_points_per_link
+            ));
         }
         Ok(())
     }
@@ -80,8 +88,17 @@ mod tests {
                 hand_points_per_link: 0,
                 ..Default::default()
             },
+            SkillsConfig {
+                hand_points_per_link: MAX_HAND_POINTS_PER_LINK + 1,
+                ..Default::default()
+            },
         ] {
             assert!(bad.validate().is_err(), "{bad:?}");
         }
+        let most = SkillsConfig {
+            hand_points_per_link: MAX_HAND_POINTS_PER_LINK,
+            ..Default::default()
+        };
+        assert_eq!(most.validate(), Ok(()));
     }
 }
