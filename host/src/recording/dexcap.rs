@@ -110,7 +110,8 @@ fn fixed<const N: usize>(path: &Path) -> Result<[f64; N], ImportError> {
     })
 }
 
-/// The pose of a 4 x 4 homogeneous matrix file (row-major; the last row 0 0 0 1).
+/// The pose of a 4 x 4 homogeneous matrix file (row-major; the last row 0 0 0 1; the
+/// upper-left block a rotation within 1e-3, whose unit quaternion is taken).
 pub fn read_pose(path: &Path) -> Result<Pose, ImportError> {
     let m = fixed::<16>(path)?;
     let bad = |reason: String| ImportError::BadFile {
@@ -131,11 +132,28 @@ pub fn read_pose(path: &Path) -> Result<Pose, ImportError> {
             }
         }
     }
+    // Orthonormal rows may still be a reflection (det −1), which no TCP pose is and which
+    // has no quaternion: converting one gives some unrelated rotation.
+    let [a, b, c] = rotation;
+    let det = a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+        + a[2] * (b[0] * c[1] - b[1] * c[0]);
+    if det < 0.0 {
+        return Err(bad(format!(
+            "the upper-left 3 x 3 block is a reflection (determinant {det:.3}), not a rotation"
+        )));
+    }
     let t = Transform {
         rotation,
         translation: [m[3], m[7], m[11]],
     };
-    Ok(Pose::from_transform(&t))
+    // Within the tolerance the rows are not exactly orthonormal (files often round to a
+    // few decimals), and neither is the quaternion converted from them: normalised here,
+    // it is the rotation the file means.
+    let mut pose = Pose::from_transform(&t);
+    let q = &mut pose.orientation_wxyz;
+    let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    q.iter_mut().for_each(|v| *v /= n);
+    Ok(pose)
 }
 
 fn frame_dirs(dir: &Path) -> Result<Vec<(u64, PathBuf)>, ImportError> {
