@@ -4,7 +4,8 @@
 use serde::{Deserialize, Serialize};
 
 /// The most surface samples per hand link: about 210,000 points on the 21 links, against
-/// the default's 1,000. A value of 10^12 sampled for minutes and then exhausted memory.
+/// the default's 1,000. With 10^12, `record` was still sampling after a minute, on its way
+/// to terabytes of points.
 pub const MAX_HAND_POINTS_PER_LINK: usize = 10_000;
 
 /// Skill segmentation parameters (DESIGN.md step 2).
