@@ -201,6 +201,10 @@ fn reference(data: &Path, out_dir: &Path) -> Reference {
     }
 }
 
+/// Our pipeline's median over its minimum above which the printout says that the run met
+/// a slow spell of the machine (docs/perception.md, round 21).
+const SPELL_SPREAD: f64 = 1.15;
+
 /// One row: our median and minimum, the reference's median, the ratio of the medians and,
 /// when the reference took turns with ours, the ratio of the minima.
 fn ratio_line(name: &str, ours: (f64, f64), reference: Option<(f64, Option<f64>)>, target: &str) {
@@ -671,6 +675,19 @@ fn main() -> Result<()> {
             println!(
                 "    Open3D's pipeline in turns with ours: median {med:.3}, min {min:.3}; alone, before ours: median {}",
                 r(&format!("open3d.pipeline_{o}")).map_or("-".into(), |a| format!("{a:.3}"))
+            );
+            // How far each side's median sits above its minimum: for ours 1.03-1.15 in the
+            // runs of round 21 that met 40x, 1.37-1.63 in the three that did not.
+            let (ours_med, ours_min) = row(0);
+            let spread = ours_med / ours_min;
+            println!(
+                "    median / minimum: ours {spread:.2}, Open3D's {:.2}{}",
+                med / min,
+                if spread > SPELL_SPREAD {
+                    "; our runs were slowed by other load (a slow spell)"
+                } else {
+                    ""
+                }
             );
         }
         let stages: Vec<String> = STAGES
