@@ -43,6 +43,14 @@ pub(crate) fn norm(a: Vec3) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
 }
 
+/// Determinant of a 3 × 3 matrix given by rows: `r0 · (r1 × r2)` (-1 for a reflection).
+#[inline]
+pub(crate) fn det3(m: &[Vec3; 3]) -> f64 {
+    let [a, b, c] = *m;
+    let bc = cross(b, c);
+    a[0] * bc[0] + a[1] * bc[1] + a[2] * bc[2]
+}
+
 impl Transform {
     /// The identity.
     pub const IDENTITY: Self = Self {

@@ -243,9 +243,7 @@ impl Extrinsics {
                 }
             }
         }
-        let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
-            - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
-            + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
+        let det = crate::kinematics::transform::det3(r);
         if (det - 1.0).abs() > 1e-6 {
             return Err(CameraError::InvalidCalibration(format!(
                 "rotation determinant {det}"

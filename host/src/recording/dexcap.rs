@@ -20,8 +20,10 @@ use std::path::{Path, PathBuf};
 use super::model::{CameraFrame, EncodedImage, Frame, ObjectCloud, TaskInfo};
 use super::{RecordingError, RecordingWriter};
 use crate::kinematics::Transform;
+use crate::kinematics::transform::det3;
 use crate::perception::io::{CloudIoError, read_cloud};
 use crate::skills::library::Pose;
+use rt_controller::math::quat_normalize;
 
 /// What the import writes into the recording's task.
 #[derive(Debug, Clone, PartialEq)]
@@ -134,9 +136,7 @@ pub fn read_pose(path: &Path) -> Result<Pose, ImportError> {
     }
     // Orthonormal rows may still be a reflection (det −1), which no TCP pose is and which
     // has no quaternion: converting one gives some unrelated rotation.
-    let [a, b, c] = rotation;
-    let det = a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
-        + a[2] * (b[0] * c[1] - b[1] * c[0]);
+    let det = det3(&rotation);
     if det < 0.0 {
         return Err(bad(format!(
             "the upper-left 3 x 3 block is a reflection (determinant {det:.3}), not a rotation"
@@ -150,9 +150,7 @@ pub fn read_pose(path: &Path) -> Result<Pose, ImportError> {
     // few decimals), and neither is the quaternion converted from them: normalised here,
     // it is the rotation the file means.
     let mut pose = Pose::from_transform(&t);
-    let q = &mut pose.orientation_wxyz;
-    let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
-    q.iter_mut().for_each(|v| *v /= n);
+    pose.orientation_wxyz = quat_normalize(&pose.orientation_wxyz);
     Ok(pose)
 }
 
