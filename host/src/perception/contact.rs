@@ -191,7 +191,7 @@ impl ContactMap {
                 reason: format!("need gamma >= 0 and theta > 0, got {gamma} and {theta_per_m}"),
             });
         }
-        super::grid::bounds(object)?;
+        super::bounds::bounds(object)?;
         self.values.clear();
         if hand.is_empty() {
             // No hand: infinitely far.

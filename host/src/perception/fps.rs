@@ -292,7 +292,7 @@ impl FarthestPointSampler {
     }
 
     fn build(&mut self, points: &[Point3], order: Option<&[u32]>) -> Result<(), FilterError> {
-        let (lo, hi) = super::grid::bounds(points)?;
+        let (lo, hi) = super::bounds::bounds(points)?;
         let n = points.len();
         match order {
             Some(o) if is_permutation(o, n, &mut self.tmp) => {

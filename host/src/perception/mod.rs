@@ -16,6 +16,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod backproject;
+mod bounds;
 pub mod bvh;
 pub mod camera;
 pub mod config;
@@ -33,6 +34,7 @@ mod morton;
 pub mod pipeline;
 pub mod protocol;
 mod radius;
+mod radix;
 pub mod render;
 pub mod render_noise;
 pub mod render_shapes;
@@ -43,7 +45,7 @@ pub mod stats;
 /// A point (metres).
 pub type Point3 = [f64; 3];
 
+pub(crate) use bounds::{MAX_ABS_COORDINATE_M, first_out_of_range};
 pub use config::PerceptionConfig;
 pub use error::FilterError;
-pub(crate) use grid::{MAX_ABS_COORDINATE_M, first_out_of_range};
 pub use pipeline::{DenoisePipeline, PipelineOutput};

@@ -3,7 +3,8 @@
 //! order; every result is independent of it.
 
 use super::Point3;
-use super::grid::{ROUND_MAGIC, RadixScratch, radix_sort};
+use super::grid::ROUND_MAGIC;
+use super::radix::{RadixScratch, radix_sort};
 
 /// Bit `i` of `v` (at most 10 bits) moved to bit `3 i`: the Morton interleave of one
 /// axis, in shifts and masks (which vectorise, unlike a table).

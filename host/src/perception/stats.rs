@@ -32,7 +32,7 @@ impl CloudStats {
             .filter(|p| p.iter().all(|v| v.is_finite()))
             .collect();
         let n = finite.len();
-        let (min, max) = super::grid::bounds(&finite)?;
+        let (min, max) = super::bounds::bounds(&finite)?;
         let mut centroid = [0.0; 3];
         for p in &finite {
             for a in 0..3 {

@@ -92,7 +92,7 @@ pub(crate) struct Knn {
 pub(crate) fn knn_cell_size(points: &[Point3], k: usize, probe: &mut Grid) -> f64 {
     const STRIDE: usize = 4;
     let n = points.len();
-    let Ok((lo, hi)) = super::grid::bounds(points) else {
+    let Ok((lo, hi)) = super::bounds::bounds(points) else {
         return 1.0;
     };
     let vol: f64 = (0..3).map(|a| (hi[a] - lo[a]).max(1e-9)).product();
