@@ -27,120 +27,17 @@ use core::time::Duration;
 use embedded_can::Frame;
 
 use super::assembler::PositionAssembler;
-use super::config::{AllegroConfig, ConfigError, SafeAction};
+use super::config::{AllegroConfig, SafeAction};
+use super::error::AllegroError;
 use super::joints::JOINT_COUNT;
 use super::pd::PdController;
-use super::protocol::{Finger, HandInfo, Message, decode};
+use super::protocol::{Finger, Message, decode};
+use super::report::{AllegroCounters, AllegroFault, AllegroState, HandQuery, SessionInfo};
 use crate::can::CanInterface;
 use crate::transport::Clock;
 
 /// Frames handled per [`AllegroDriver::poll`] at most (bounds the tick's work).
 pub const MAX_FRAMES_PER_POLL: usize = 64;
-
-/// The hand's state at the last complete position set.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct AllegroState {
-    /// Joint angles (rad).
-    pub position_rad: [f64; JOINT_COUNT],
-    /// Filtered joint velocities (rad/s).
-    pub velocity_rad_s: [f64; JOINT_COUNT],
-    /// PWM sent in reply to this set.
-    pub command_pwm: [i16; JOINT_COUNT],
-    /// When the set was completed (driver clock, ns).
-    pub timestamp_ns: u64,
-}
-
-/// A latched fault.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum AllegroFault {
-    /// The position stream stopped.
-    Watchdog,
-}
-
-/// What a session start found.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SessionInfo {
-    /// Hand-info reply (None if not required and not answered).
-    pub hand_info: Option<HandInfo>,
-    /// Serial characters (the full serial is "SAH040" + these).
-    pub serial: Option<[u8; 8]>,
-    /// First state after SYSTEM_ON.
-    pub state: AllegroState,
-}
-
-/// What [`AllegroDriver::query`] found.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HandQuery {
-    /// Hand information.
-    pub hand_info: HandInfo,
-    /// Serial characters ("SAH040" + these).
-    pub serial: [u8; 8],
-    /// Joint angles (rad).
-    pub position_rad: [f64; JOINT_COUNT],
-    /// Joint temperatures (deg C).
-    pub temperature_c: [u8; JOINT_COUNT],
-}
-
-/// Counters since the driver was created.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct AllegroCounters {
-    /// Complete position sets received.
-    pub position_sets: u64,
-    /// Torque frames sent.
-    pub torque_frames: u64,
-    /// Frames the transmit queue refused (the next set retries).
-    pub transmit_refused: u64,
-    /// Frames that did not decode.
-    pub decode_errors: u64,
-    /// Finger frames seen twice before their set completed.
-    pub repeated_frames: u64,
-    /// Watchdog trips.
-    pub watchdog_trips: u64,
-}
-
-/// An Allegro driver failure.
-#[derive(Debug, thiserror::Error)]
-pub enum AllegroError<E: core::fmt::Debug> {
-    /// The configuration is invalid.
-    #[error("Allegro configuration: {0}")]
-    Config(ConfigError),
-    /// The CAN transport failed.
-    #[error("Allegro {step}: CAN bus error {error:?}")]
-    Bus {
-        /// What the driver was doing.
-        step: &'static str,
-        /// The transport's error.
-        error: E,
-    },
-    /// A reply did not arrive in time during session start.
-    #[error(
-        "Allegro {what}: no reply within {timeout_ms} ms (is the hand powered and on this bus? can this transport send remote frames?)"
-    )]
-    NoReply {
-        /// What was awaited.
-        what: &'static str,
-        /// How long we waited (ms).
-        timeout_ms: u64,
-    },
-    /// The position stream stopped: the watchdog tripped and the safe action is applied.
-    #[error(
-        "Allegro watchdog: no complete position set for {silent_ms} ms ({periods} periods); applying safe action {action:?}"
-    )]
-    Watchdog {
-        /// Time since the last complete set (ms).
-        silent_ms: u64,
-        /// The configured threshold in periods.
-        periods: u32,
-        /// The safe action now applied.
-        action: SafeAction,
-    },
-    /// A target is NaN or infinite.
-    #[error("Allegro target for joint {joint} is not finite")]
-    NonFiniteTarget {
-        /// Joint index.
-        joint: usize,
-    },
-}
 
 /// An Allegro Hand v4 on a CAN bus.
 #[derive(Debug)]

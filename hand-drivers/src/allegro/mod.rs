@@ -15,11 +15,15 @@
 pub mod assembler;
 pub mod config;
 pub mod driver;
+pub mod error;
 pub mod joints;
 pub mod pd;
 pub mod protocol;
+pub mod report;
 pub mod units;
 
 pub use config::{AllegroConfig, SafeAction};
-pub use driver::{AllegroDriver, AllegroError, AllegroFault, AllegroState, HandQuery, SessionInfo};
+pub use driver::AllegroDriver;
+pub use error::AllegroError;
 pub use protocol::{Finger, HandInfo, Message};
+pub use report::{AllegroCounters, AllegroFault, AllegroState, HandQuery, SessionInfo};

@@ -24,11 +24,12 @@
 //! values, reads), so a lost or damaged reply there is retried up to
 //! [`RECOVERY_RETRIES`] times before it fails the recovery.
 
-use core::fmt;
 use core::time::Duration;
 
-use super::config::{ConfigError, LeapConfig};
+use super::config::LeapConfig;
+use super::error::LeapError;
 use super::joints::{JOINT_COUNT, MotorSet};
+use super::report::{BringUpReport, HardwareFaults, LeapState, MotorCounters};
 use super::units;
 use crate::dynamixel::client::{Client, ClientStats, ClientTiming};
 use crate::dynamixel::control_table::address;
@@ -40,121 +41,6 @@ use crate::transport::SerialPort;
 pub const MOTOR_IDS: [u8; JOINT_COUNT] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15];
 /// Bytes per motor in the cycle's combined read (current 2, velocity 4, position 4).
 const STATE_BLOCK_LEN: u16 = 10;
-
-/// Measured joint state, URDF joint order, SI units.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct LeapState {
-    /// Joint angles (URDF rad).
-    pub position_rad: [f64; JOINT_COUNT],
-    /// Joint velocities (rad/s).
-    pub velocity_rad_s: [f64; JOINT_COUNT],
-    /// Motor currents (A).
-    pub current_a: [f64; JOINT_COUNT],
-}
-
-/// Error counts of one motor since the driver was created.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct MotorCounters {
-    /// Unicast transactions that timed out.
-    pub timeouts: u32,
-    /// Replies with a CRC mismatch.
-    pub crc_errors: u32,
-    /// Replies with an error number in the status byte.
-    pub status_errors: u32,
-    /// Replies with the alert bit.
-    pub alerts: u32,
-    /// Last Hardware Error Status read.
-    pub hardware_error: HardwareErrorStatus,
-}
-
-/// Latched hardware faults, per motor in joint order.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct HardwareFaults(pub [HardwareErrorStatus; JOINT_COUNT]);
-
-impl HardwareFaults {
-    /// Motors with a latched fault.
-    pub fn motors(&self) -> MotorSet {
-        MOTOR_IDS
-            .iter()
-            .zip(&self.0)
-            .filter(|(_, s)| !s.is_clear())
-            .map(|(&id, _)| id)
-            .collect()
-    }
-}
-
-impl fmt::Display for HardwareFaults {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let mut first = true;
-        for (id, status) in MOTOR_IDS.iter().zip(&self.0).filter(|(_, s)| !s.is_clear()) {
-            if !first {
-                write!(f, "; ")?;
-            }
-            write!(f, "motor {id}: {status}")?;
-            first = false;
-        }
-        Ok(())
-    }
-}
-
-/// A LEAP driver failure.
-#[derive(Debug, thiserror::Error)]
-pub enum LeapError<E> {
-    /// The configuration is invalid.
-    #[error("LEAP configuration: {0}")]
-    Config(ConfigError),
-    /// Motors did not answer a ping.
-    #[error("LEAP motors not answering: {missing} (check power, cabling, IDs and baud rate)")]
-    MissingMotors {
-        /// IDs that did not answer.
-        missing: MotorSet,
-    },
-    /// Motors have latched hardware errors (their torque is off until rebooted).
-    #[error("LEAP hardware errors: {0} (reboot the motors to clear)")]
-    HardwareFault(HardwareFaults),
-    /// Motors did not enable torque.
-    #[error("LEAP motors did not enable torque: {motors}")]
-    TorqueNotEnabled {
-        /// IDs with torque still off.
-        motors: MotorSet,
-    },
-    /// A target is NaN or infinite.
-    #[error("LEAP target for joint {joint} is not finite")]
-    NonFiniteTarget {
-        /// Joint index.
-        joint: usize,
-    },
-    /// A bus transaction failed.
-    #[error("LEAP {step}: {error}")]
-    Transfer {
-        /// What the driver was doing.
-        step: &'static str,
-        /// The transaction error.
-        error: TransferError<E>,
-    },
-}
-
-impl<E> LeapError<E> {
-    /// Whether a retry of the same cycle may succeed (a lost or damaged reply).
-    pub fn is_transient(&self) -> bool {
-        matches!(self, Self::Transfer { error, .. } if error.is_transient())
-    }
-}
-
-impl<E> From<ConfigError> for LeapError<E> {
-    fn from(error: ConfigError) -> Self {
-        Self::Config(error)
-    }
-}
-
-/// What bring-up found.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BringUpReport {
-    /// Ping replies in joint order.
-    pub motors: [PingReply; JOINT_COUNT],
-    /// State right after torque was enabled.
-    pub state: LeapState,
-}
 
 /// How often [`LeapDriver::recover`] retries one of its transactions after a lost or
 /// damaged reply.

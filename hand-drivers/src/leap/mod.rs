@@ -17,9 +17,13 @@
 
 pub mod config;
 pub mod driver;
+pub mod error;
 pub mod joints;
+pub mod report;
 pub mod units;
 
 pub use config::LeapConfig;
-pub use driver::{BringUpReport, LeapDriver, LeapError, LeapState, MotorCounters};
+pub use driver::LeapDriver;
+pub use error::LeapError;
 pub use joints::{JOINT_COUNT, MotorSet};
+pub use report::{BringUpReport, HardwareFaults, LeapState, MotorCounters};
