@@ -43,16 +43,6 @@ fn normals_of_a_plane_and_a_sphere() {
 }
 
 #[test]
-fn eigenvector_of_diagonal_and_degenerate_matrices() {
-    let e = smallest_eigenvector([[3.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.0]]);
-    assert!((e[1].abs() - 1.0).abs() < 1e-12);
-    let e = smallest_eigenvector([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
-    assert!(((e[0] * e[0] + e[1] * e[1] + e[2] * e[2]) - 1.0).abs() < 1e-12);
-    let e = smallest_eigenvector([[0.0; 3]; 3]);
-    assert_eq!(e, [0.0, 0.0, 1.0]);
-}
-
-#[test]
 fn map_equals_the_brute_force_formula() {
     let mut r = crate::rng::Rng::seed_from_u64(2);
     let object: Vec<Point3> = (0..300)

@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::perception::crop::{crop_indices, random_subset};
+use crate::perception::radius::RadiusSearch;
 
 fn noisy_box(seed: u64) -> Vec<Point3> {
     let mut r = crate::rng::Rng::seed_from_u64(seed);
