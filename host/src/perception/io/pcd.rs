@@ -152,8 +152,15 @@ pub fn parse(bytes: &[u8]) -> Result<Vec<Point3>, CloudIoError> {
             offset_at[a] = offset;
             kinds[a] = scalar(h.types[i], h.sizes[i])?;
         }
-        value += h.counts[i];
-        offset += h.sizes[i] * h.counts[i];
+        // SIZE and COUNT are the file's: a wrapped sum would make a record too short for
+        // the offsets above (a panic) or misread every point.
+        value = value
+            .checked_add(h.counts[i])
+            .ok_or_else(|| malformed(format!("COUNT of field {name} overflows")))?;
+        offset = h.sizes[i]
+            .checked_mul(h.counts[i])
+            .and_then(|b| offset.checked_add(b))
+            .ok_or_else(|| malformed(format!("SIZE x COUNT of field {name} overflows")))?;
     }
     if value_at.contains(&usize::MAX) {
         return Err(malformed("FIELDS lack x, y or z"));
@@ -282,6 +289,32 @@ POINTS 2\nDATA ascii\n0.5 1 2 4.2108e+06\nnan nan nan 0\n";
             parse(short_ascii),
             Err(CloudIoError::Truncated { .. })
         ));
+        // SIZE x COUNT and the sum of COUNTs must not wrap: a wrapped record is too
+        // short for the offsets (binary) or the value positions (ASCII).
+        for (header, body) in [
+            (
+                "SIZE 4 4 4 18446744073709551608\nTYPE F F F U\nCOUNT 1 1 1 1\nPOINTS 2\nDATA binary\n",
+                &[0u8; 64][..],
+            ),
+            (
+                "SIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 4611686018427387904\nPOINTS 1\nDATA binary\n",
+                &[0u8; 64][..],
+            ),
+            (
+                "SIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 18446744073709551615\nPOINTS 1\nDATA ascii\n",
+                b"1 2\n",
+            ),
+        ] {
+            let mut file = format!("VERSION 0.7\nFIELDS x y z pad\n{header}").into_bytes();
+            file.extend_from_slice(body);
+            assert!(
+                matches!(parse(&file), Err(CloudIoError::Malformed { .. })),
+                "{header}"
+            );
+        }
+        // A huge COUNT before z, without wrapping: ASCII lines are too short for it.
+        let long = b"FIELDS pad x y z\nSIZE 4 4 4 4\nTYPE U F F F\nCOUNT 9223372036854775807 1 1 1\nPOINTS 1\nDATA ascii\n1 2 3 4\n";
+        assert!(matches!(parse(long), Err(CloudIoError::Malformed { .. })));
         let junk_line = b"FIELDS x y z\nBOGUS 1\nDATA ascii\n";
         assert!(matches!(
             parse(junk_line),
