@@ -328,3 +328,24 @@ fn bad_input_fails_with_a_message() {
     assert!(!o.status.success());
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// A closed standard output (`dexmulti cloud stats FILE | head -0`) is not a panic: the
+/// command runs to its end and exits 0, saying nothing on stderr.
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    let d = tmpdir("epipe");
+    let input = d.join("in.npy");
+    write_cloud(&input, &scene()).unwrap();
+    // The read end is closed before the command starts, so its first write fails with
+    // EPIPE (Rust ignores SIGPIPE), whatever the timing.
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = bin()
+        .args(["cloud", "stats", p(&input)])
+        .stdout(writer)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{:?}: {stderr}", out.status);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

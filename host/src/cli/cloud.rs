@@ -188,7 +188,7 @@ pub fn run(cmd: CloudCommand) -> anyhow::Result<()> {
             let lab = dbscan(&pts, eps, min_points).context("dbscan")?;
             let clusters = lab.iter().copied().max().map_or(0, |m| (m + 1).max(0));
             let noise = lab.iter().filter(|&&l| l < 0).count();
-            println!("{clusters} clusters, {noise} noise points");
+            crate::outln!("{clusters} clusters, {noise} noise points");
             if let Some(path) = &labels {
                 write_labels(path, &lab).with_context(|| format!("writing {}", path.display()))?;
             }
@@ -235,29 +235,31 @@ pub fn run(cmd: CloudCommand) -> anyhow::Result<()> {
             if timing {
                 let r = &result.report;
                 for (i, name) in STAGES.iter().enumerate() {
-                    println!(
+                    crate::outln!(
                         "{name:>15}: {:8.3} ms  {:6} points",
                         r.time[i].as_secs_f64() * 1e3,
                         r.points_after[i]
                     );
                 }
                 let total: f64 = r.time.iter().map(|t| t.as_secs_f64() * 1e3).sum();
-                println!("{:>15}: {total:8.3} ms", "total");
+                crate::outln!("{:>15}: {total:8.3} ms", "total");
             }
             save(&out, &result.points)
         }
         CloudCommand::Stats { file } => {
             let pts = load(&file)?;
             let s = CloudStats::compute(&pts).context("stats")?;
-            println!("file: {}", file.display());
-            println!("points: {} ({} non-finite)", s.points, s.non_finite);
-            println!("min (m): {:.6} {:.6} {:.6}", s.min[0], s.min[1], s.min[2]);
-            println!("max (m): {:.6} {:.6} {:.6}", s.max[0], s.max[1], s.max[2]);
-            println!(
+            crate::outln!("file: {}", file.display());
+            crate::outln!("points: {} ({} non-finite)", s.points, s.non_finite);
+            crate::outln!("min (m): {:.6} {:.6} {:.6}", s.min[0], s.min[1], s.min[2]);
+            crate::outln!("max (m): {:.6} {:.6} {:.6}", s.max[0], s.max[1], s.max[2]);
+            crate::outln!(
                 "centroid (m): {:.6} {:.6} {:.6}",
-                s.centroid[0], s.centroid[1], s.centroid[2]
+                s.centroid[0],
+                s.centroid[1],
+                s.centroid[2]
             );
-            println!("median point spacing (m): {:.6}", s.median_spacing_m);
+            crate::outln!("median point spacing (m): {:.6}", s.median_spacing_m);
             Ok(())
         }
     }

@@ -99,12 +99,12 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     }
     let mut cell = CellConfig::from_toml(SIM_CELL, std::path::Path::new("configs/sim-cell.toml"))?;
     cell.rt.link_path = format!("/dev/shm/dexmulti-demo-{}.link", std::process::id()).into();
-    println!("dexmulti demo: \"{INSTRUCTION}\" on the simulated cell (configs/sim-cell.toml)");
+    crate::outln!("dexmulti demo: \"{INSTRUCTION}\" on the simulated cell (configs/sim-cell.toml)");
 
     let rt = Runtime::start(&cell.rt_config()).context("starting the real-time controller")?;
     let started = std::time::Instant::now();
     for line in &rt.description {
-        println!("  {line}");
+        crate::outln!("  {line}");
     }
     let (dir, temporary) = match &args.keep {
         Some(d) => (d.clone(), false),
@@ -124,14 +124,14 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     };
     let bar = super::progress_bar(2 * args.demonstrations, "demonstrations");
     let (library, scenarios) = simulated_library(&spec, &cell, &dir, &mut |m| {
-        bar.suspend(|| println!("  {m}"));
+        bar.suspend(|| crate::outln!("  {m}"));
         bar.inc(1);
     })?;
     bar.finish_and_clear();
     let lib_path = dir.join("grasp-grasp.dexlib");
     write_library(&lib_path, &library)?;
     let libraries = [read_library(&lib_path)?];
-    println!(
+    crate::outln!(
         "library {}: {} demonstrations of {} ({})",
         lib_path.display(),
         libraries[0].demonstrations.len(),
@@ -145,7 +145,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let j = (args.seed % scenarios.len() as u64) as usize;
     let (scene, placed) = random_scene(&scenarios[j], &mut rng);
     for (object, p) in scene.objects.iter().zip(&placed) {
-        println!(
+        crate::outln!(
             "scene: {} at ({:.3}, {:.3}) m, yaw {:.1} deg (the objects of demonstration {j})",
             object.label,
             p.xy_m[0],
@@ -184,7 +184,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     }
     let shutdown = rt.stop().context("stopping the real-time controller")?;
     for e in &shutdown.events {
-        println!("controller event: {:?}: {}", e.kind, e.text());
+        crate::outln!("controller event: {:?}: {}", e.kind, e.text());
     }
     let report = result?;
     print_report(&report);
@@ -230,7 +230,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         let yaw_matters = library.demonstrations[report.retrieval.demo].objects[o].yaw_observable;
         let within = dp <= TOLERANCE_M && (!yaw_matters || dr <= TOLERANCE_RAD);
         ok &= within;
-        println!(
+        crate::outln!(
             "subtask {} {}: converged {:.4} m{} from the keyframe pose of the true object pose{}",
             s.index + 1,
             s.object,
@@ -244,16 +244,17 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         );
     }
     let st = &shutdown.state;
-    println!("hand joints at the end (rad, URDF):   measured  commanded");
+    crate::outln!("hand joints at the end (rad, URDF):   measured  commanded");
     for (j, name) in hand_drivers::leap::joints::JOINT_ROLES.iter().enumerate() {
-        println!(
+        crate::outln!(
             "  {j:>2} {name:<18} {:>8.4}  {:>9.4}",
-            st.hand_position_rad[j], st.hand_command_rad[j]
+            st.hand_position_rad[j],
+            st.hand_command_rad[j]
         );
     }
     let c = &st.counters;
     let elapsed_s = started.elapsed().as_secs_f64();
-    println!(
+    crate::outln!(
         "controller: {} cycles in {elapsed_s:.1} s ({:.1} Hz), {} hand measurements, {} setpoints accepted, {} rejected; errors: {} hand, {} arm, {} overruns; faults {:#x}",
         c.cycles,
         c.cycles as f64 / elapsed_s.max(1e-9),
@@ -268,6 +269,6 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     if !ok || shutdown.state.faults != 0 {
         bail!("the demo missed its tolerance (1 cm, 5 deg) or the controller faulted");
     }
-    println!("demo OK");
+    crate::outln!("demo OK");
     Ok(())
 }

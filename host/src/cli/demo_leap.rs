@@ -43,11 +43,13 @@ pub fn run(args: &LeapDemoArgs) -> anyhow::Result<()> {
         };
         targets.push(pose);
     }
-    println!("dexmulti demo leap: LEAP Hand bring-up through the driver, against the virtual hand");
+    crate::outln!(
+        "dexmulti demo leap: LEAP Hand bring-up through the driver, against the virtual hand"
+    );
     let server = VirtualLeapServer::start(&VirtualLeapConfig::default(), None)
         .context("starting the virtual LEAP hand")?;
     let config = LeapConfig::default();
-    println!(
+    crate::outln!(
         "virtual LEAP hand: 16 x XC330-M288 on {} at {} bit/s",
         server.path().display(),
         config.baud_rate
@@ -56,7 +58,7 @@ pub fn run(args: &LeapDemoArgs) -> anyhow::Result<()> {
     let mut driver = LeapDriver::new(port, config.clone())?;
     let report = driver.bring_up().context("LEAP bring-up")?;
     let first = report.motors[0];
-    println!(
+    crate::outln!(
         "bring-up: 16 motors answered (model {}, firmware {}); mode {}, P/I/D {}/{}/{} (side joints x{}), goal current {} mA, torque on",
         first.model_number,
         first.firmware_version,
@@ -79,7 +81,7 @@ pub fn run(args: &LeapDemoArgs) -> anyhow::Result<()> {
     for (i, pose) in targets.iter().enumerate() {
         let moved = move_to(&mut driver, &from, &pose.joints_rad, params)
             .with_context(|| format!("moving to pose {}", pose.name))?;
-        println!(
+        crate::outln!(
             "pose {:<7} {:>4} cycles in {:.2} s ({:.1} Hz), max error {:.4} rad   ({})",
             pose.name,
             moved.cycles,
@@ -99,16 +101,17 @@ pub fn run(args: &LeapDemoArgs) -> anyhow::Result<()> {
     let stats = driver.bus_stats();
     let (_, failed) = driver.cycle_counts();
     let virtual_stats = server.stats();
-    println!(
+    crate::outln!(
         "summary: {cycles} cycles in {elapsed:.2} s ({:.1} Hz); errors: {} timeouts, {} CRC, {} framing, {failed} failed cycles; worst final error {worst:.4} rad",
         cycles as f64 / elapsed.max(1e-9),
         stats.timeouts,
         stats.crc_errors,
         stats.framing_errors
     );
-    println!(
+    crate::outln!(
         "virtual hand: {} instruction packets, {} replies",
-        virtual_stats.instructions, virtual_stats.replies
+        virtual_stats.instructions,
+        virtual_stats.replies
     );
     server.stop().context("stopping the virtual LEAP hand")?;
     // A damaged packet is a protocol bug. A lost reply is what a scheduling stall of a
@@ -118,7 +121,7 @@ pub fn run(args: &LeapDemoArgs) -> anyhow::Result<()> {
         bail!("protocol errors during the demo");
     }
     if stats.timeouts > 0 {
-        println!(
+        crate::outln!(
             "note: {} replies arrived late and were retried (a loaded machine; on an idle one expect 0)",
             stats.timeouts
         );
@@ -126,6 +129,6 @@ pub fn run(args: &LeapDemoArgs) -> anyhow::Result<()> {
     if worst > TOLERANCE_RAD {
         bail!("a pose was missed by {worst:.4} rad (tolerance {TOLERANCE_RAD} rad)");
     }
-    println!("LEAP bring-up OK");
+    crate::outln!("LEAP bring-up OK");
     Ok(())
 }

@@ -27,11 +27,11 @@ pub fn run(args: &EstopArgs) -> anyhow::Result<()> {
     let link = SharedLink::attach(&config.rt.link_path)?;
     link.region().set_estop(!args.release);
     if args.release {
-        println!(
+        crate::outln!(
             "e-stop input released; the cell stays in its safe state until a setpoint clears it"
         );
     } else {
-        println!("e-stop engaged: the arm stops and the hand holds");
+        crate::outln!("e-stop engaged: the arm stops and the hand holds");
     }
     Ok(())
 }

@@ -156,8 +156,8 @@ fn info(bus: AnyCanBus, config: AllegroConfig) -> anyhow::Result<()> {
         .context("querying the Allegro hand")?;
     let serial = String::from_utf8_lossy(&q.serial);
     let i = q.hand_info;
-    println!("Allegro Hand v4, serial SAH040{serial}");
-    println!(
+    crate::outln!("Allegro Hand v4, serial SAH040{serial}");
+    crate::outln!(
         "hardware {:#06x}, firmware {:#06x}, {} hand, board {} degC, servo {}{}{}",
         i.hardware_version,
         i.firmware_version,
@@ -179,14 +179,20 @@ fn info(bus: AnyCanBus, config: AllegroConfig) -> anyhow::Result<()> {
             ""
         },
     );
-    println!(
+    crate::outln!(
         "{:>10}  {:<18}  {:>9}  {:>8}",
-        "joint", "role", "pos (rad)", "temp (C)"
+        "joint",
+        "role",
+        "pos (rad)",
+        "temp (C)"
     );
     for j in 0..16 {
-        println!(
+        crate::outln!(
             "{:>10}  {:<18}  {:>9.4}  {:>8}",
-            JOINT_NAMES[j], JOINT_ROLES[j], q.position_rad[j], q.temperature_c[j]
+            JOINT_NAMES[j],
+            JOINT_ROLES[j],
+            q.position_rad[j],
+            q.temperature_c[j]
         );
     }
     Ok(())
@@ -256,7 +262,7 @@ fn monitor(mut bus: AnyCanBus, seconds: Option<f64>, rates_only: bool) -> anyhow
                     .collect::<Vec<_>>()
                     .join(" ");
                 let rtr = if frame.is_remote_frame() { " RTR" } else { "" };
-                println!(
+                crate::outln!(
                     "{:>10.6}  {:03X}{rtr}  [{}] {:<24}  {}",
                     start.elapsed().as_secs_f64(),
                     frame.raw_id(),
@@ -272,7 +278,7 @@ fn monitor(mut bus: AnyCanBus, seconds: Option<f64>, rates_only: bool) -> anyhow
                 .iter()
                 .map(|(id, n)| format!("{id:03X} {:.1} Hz", *n as f64 / window))
                 .collect();
-            println!(
+            crate::outln!(
                 "rates: {}",
                 if line.is_empty() {
                     "no frames".to_string()
@@ -326,12 +332,16 @@ fn pose(
     }
     let state = *driver.state();
     let goal = *driver.target();
-    println!(
+    crate::outln!(
         "{:>10}  {:<18}  {:>9}  {:>9}  {:>6}",
-        "joint", "role", "pos (rad)", "err (rad)", "pwm"
+        "joint",
+        "role",
+        "pos (rad)",
+        "err (rad)",
+        "pwm"
     );
     for j in 0..16 {
-        println!(
+        crate::outln!(
             "{:>10}  {:<18}  {:>9.4}  {:>9.4}  {:>6}",
             JOINT_NAMES[j],
             JOINT_ROLES[j],
@@ -348,7 +358,7 @@ fn pose(
         .fold(0.0, f64::max);
     let elapsed = (clock.now_ns() - start) as f64 * 1e-9;
     let c = driver.counters();
-    println!(
+    crate::outln!(
         "{sets} position sets in {elapsed:.2} s ({:.1} Hz), {} torque frames, max error {worst:.4} rad, {} decode errors, {} watchdog trips",
         sets as f64 / elapsed,
         c.torque_frames,

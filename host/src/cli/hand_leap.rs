@@ -119,7 +119,7 @@ pub fn run(args: &LeapArgs) -> anyhow::Result<()> {
                 driver
                     .recover(id)
                     .with_context(|| format!("rebooting motor {id}"))?;
-                println!("motor {id}: rebooted, configured, torque on");
+                crate::outln!("motor {id}: rebooted, configured, torque on");
             }
             Ok(())
         }
@@ -137,10 +137,13 @@ fn model_name(model: u16) -> &'static str {
 fn scan(args: &LeapArgs, config: LeapConfig) -> anyhow::Result<()> {
     let baud = config.baud_rate;
     let mut driver = open(args, config)?;
-    println!("LEAP bus on {} at {baud} bit/s", args.port.display());
-    println!(
+    crate::outln!("LEAP bus on {} at {baud} bit/s", args.port.display());
+    crate::outln!(
         "{:>3}  {:>6}  {:<10}  {:>8}  hardware errors",
-        "id", "model", "", "firmware"
+        "id",
+        "model",
+        "",
+        "firmware"
     );
     let mut found = 0;
     for id in 0..16u8 {
@@ -153,7 +156,7 @@ fn scan(args: &LeapArgs, config: LeapConfig) -> anyhow::Result<()> {
                     Ok(_) => HardwareErrorStatus(status[0]).to_string(),
                     Err(e) => format!("(read failed: {e})"),
                 };
-                println!(
+                crate::outln!(
                     "{id:>3}  {:>6}  {:<10}  {:>8}  {hw}",
                     reply.model_number,
                     model_name(reply.model_number),
@@ -161,15 +164,16 @@ fn scan(args: &LeapArgs, config: LeapConfig) -> anyhow::Result<()> {
                 );
             }
             Err(TransferError::Timeout { .. }) => {
-                println!("{id:>3}  {:>6}  {:<10}  {:>8}  -", "-", "missing", "-")
+                crate::outln!("{id:>3}  {:>6}  {:<10}  {:>8}  -", "-", "missing", "-")
             }
-            Err(e) => println!("{id:>3}  error: {e}"),
+            Err(e) => crate::outln!("{id:>3}  error: {e}"),
         }
     }
     let stats = driver.bus_stats();
-    println!(
+    crate::outln!(
         "{found} of 16 motors found ({} timeouts, {} CRC errors)",
-        stats.timeouts, stats.crc_errors
+        stats.timeouts,
+        stats.crc_errors
     );
     if found < 16 {
         bail!("{} motors missing", 16 - found);
@@ -179,7 +183,7 @@ fn scan(args: &LeapArgs, config: LeapConfig) -> anyhow::Result<()> {
 
 /// Print a joint-state table; with `target`, also the error per joint.
 pub fn print_state(state: &LeapState, target: Option<&[f64; 16]>) {
-    println!(
+    crate::outln!(
         "{:>5}  {:<16}  {:>9}  {:>11}  {:>8}{}",
         "joint",
         "role",
@@ -192,7 +196,7 @@ pub fn print_state(state: &LeapState, target: Option<&[f64; 16]>) {
         let error = target
             .map(|t| format!("  {:>9.4}", state.position_rad[j] - t[j]))
             .unwrap_or_default();
-        println!(
+        crate::outln!(
             "{:>5}  {:<16}  {:>9.4}  {:>11.4}  {:>8.3}{error}",
             JOINT_NAMES[j],
             JOINT_ROLES[j],
@@ -220,7 +224,7 @@ fn pose(args: &LeapArgs, config: LeapConfig, target: &[f64; 16], rate: f64) -> a
         .context("moving the hand")?;
     print_state(&moved.final_state, Some(target));
     let stats = driver.bus_stats();
-    println!(
+    crate::outln!(
         "{} cycles in {:.2} s ({:.1} Hz), max error {:.4} rad, {} timeouts, {} CRC errors",
         moved.cycles,
         moved.elapsed_s,

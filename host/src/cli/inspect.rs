@@ -22,9 +22,9 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<()> {
     let recording = read_recording(&args.file)?;
     let report = inspect(&recording);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        crate::outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        print!("{}", report.render(&args.file.display().to_string()));
+        crate::out!("{}", report.render(&args.file.display().to_string()));
     }
     Ok(())
 }

@@ -129,12 +129,12 @@ fn build(recordings: &[PathBuf], output: &Path, config: Option<&Path>) -> anyhow
             .zip(&seg.keyframes)
             .map(|(l, k)| format!("{l} at frame {k} ({:.1} s)", rec.frames[*k].time_s))
             .collect();
-        println!("{name}: keyframes {}", keys.join(", "));
+        crate::outln!("{name}: keyframes {}", keys.join(", "));
         demos.push((demo, rec));
     }
     let lib = library(demos)?;
     write_library(output, &lib)?;
-    println!(
+    crate::outln!(
         "wrote {} with {} demonstrations of {} ({})",
         output.display(),
         lib.demonstrations.len(),
@@ -147,22 +147,22 @@ fn build(recordings: &[PathBuf], output: &Path, config: Option<&Path>) -> anyhow
 fn show(path: &Path, json: bool) -> anyhow::Result<()> {
     let lib = read_library(path)?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&summary_json(&lib))?);
+        crate::outln!("{}", serde_json::to_string_pretty(&summary_json(&lib))?);
         return Ok(());
     }
-    println!("library {}", path.display());
-    println!("task:     {}: \"{}\"", lib.task, lib.instruction);
-    println!("objects:  {}", lib.objects.join(", "));
-    println!(
+    crate::outln!("library {}", path.display());
+    crate::outln!("task:     {}: \"{}\"", lib.task, lib.instruction);
+    crate::outln!("objects:  {}", lib.objects.join(", "));
+    crate::outln!(
         "hand:     {}; skills at {} Hz; {} demonstrations",
         lib.hand.as_deref().unwrap_or("unknown"),
         lib.control_rate_hz,
         lib.demonstrations.len()
     );
     for (i, d) in lib.demonstrations.iter().enumerate() {
-        println!("  [{i}] {} ({})", d.name, d.source);
+        crate::outln!("  [{i}] {} ({})", d.name, d.source);
         for o in &d.objects {
-            println!(
+            crate::outln!(
                 "      {:12} {} points, anisotropy {:.2} (yaw {}), frame c = ({:.3}, {:.3}, {:.3}) m, yaw {:.1} deg",
                 o.label,
                 o.points.len(),
@@ -179,7 +179,7 @@ fn show(path: &Path, json: bool) -> anyhow::Result<()> {
             );
         }
         for s in &d.skills {
-            println!(
+            crate::outln!(
                 "      skill {:8} frames {}..{} (keyframe {}), {} steps, {:.1} s",
                 s.object,
                 s.start_frame,
@@ -266,7 +266,7 @@ fn from_clouds(
         cell.retrieval.yaw_observable_anisotropy,
     )?;
     write_library(output, &lib)?;
-    println!(
+    crate::outln!(
         "wrote {} with {} demonstrations of {} ({})",
         output.display(),
         lib.demonstrations.len(),

@@ -1,5 +1,24 @@
 //! Command-line interface: one module per command group.
 
+/// `println!` to stdout that never panics (see [`stdout`]).
+#[macro_export]
+macro_rules! outln {
+    () => {
+        $crate::cli::stdout::write(format_args!(""), true)
+    };
+    ($($arg:tt)*) => {
+        $crate::cli::stdout::write(format_args!($($arg)*), true)
+    };
+}
+
+/// `print!` to stdout that never panics (see [`stdout`]).
+#[macro_export]
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::cli::stdout::write(format_args!($($arg)*), false)
+    };
+}
+
 pub mod cloud;
 pub mod demo;
 pub mod demo_leap;
@@ -13,6 +32,7 @@ pub mod record_cell;
 pub mod retrieve;
 pub mod run;
 pub mod signals;
+pub mod stdout;
 pub mod stream;
 pub mod virtual_devices;
 

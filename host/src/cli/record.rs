@@ -125,7 +125,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
             };
             let summary = dexcap::import(dir, &args.output, &header, cell_text.as_deref())
                 .with_context(|| format!("importing {}", dir.display()))?;
-            println!(
+            crate::outln!(
                 "imported {} frames from {} into {} ({} with object clouds, {} with colour, {} with depth)",
                 summary.frames,
                 dir.display(),
@@ -187,7 +187,7 @@ fn record_sim(args: &RecordArgs, cell: &CellConfig, cell_text: Option<&str>) -> 
     bar.finish_and_clear();
     let frames = writer.frames();
     writer.finish()?;
-    println!(
+    crate::outln!(
         "recorded {frames} frames ({:.1} s at {} Hz) of {} with the {} hand into {}",
         scenario.duration_s,
         scenario.rate_hz,

@@ -114,7 +114,7 @@ pub fn record_cell(
     bar.finish_and_clear();
     let written = writer.frames();
     writer.finish()?;
-    println!(
+    crate::outln!(
         "recorded {written} frames ({:.1} s at {rate_hz} Hz) from cell {} into {} ({with_clouds} with object clouds)",
         trajectory.duration_s(),
         cell.name,

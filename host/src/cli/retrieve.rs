@@ -125,17 +125,19 @@ pub fn run(args: &RetrieveArgs) -> anyhow::Result<()> {
             "yaw_convention": "yaw_rad is θ with R_z(-θ)·(P_obs - centroid) ≈ P_canon",
             "objects": objects,
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        crate::outln!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
-    println!(
+    crate::outln!(
         "demonstration {} ({}): score {:.4e} m^2",
-        r.demo, demo.name, r.score
+        r.demo,
+        demo.name,
+        r.score
     );
     for (o, label) in lib.objects.iter().enumerate() {
         let yaw = r.object_yaw_rad.get(o).copied().unwrap_or(0.0);
         let c = r.centroids.get(o).copied().unwrap_or([0.0; 3]);
-        println!(
+        crate::outln!(
             "  {label:12} yaw {:+.1} deg relative to the demonstration's canonical frame; centroid ({:.3}, {:.3}, {:.3}) m",
             wrap_angle(yaw).to_degrees(),
             c[0],
@@ -144,17 +146,18 @@ pub fn run(args: &RetrieveArgs) -> anyhow::Result<()> {
         );
     }
     match (r.runner_up, margin) {
-        (Some(d), Some(m)) => println!(
+        (Some(d), Some(m)) => crate::outln!(
             "runner-up: demonstration {d} ({}), {:+.4e} m^2 ({:+.1} %)",
             lib.demonstrations.get(d).map_or("?", |x| x.name.as_str()),
             m,
             100.0 * m / r.score.max(f64::MIN_POSITIVE)
         ),
-        _ => println!("runner-up: none (one demonstration)"),
+        _ => crate::outln!("runner-up: none (one demonstration)"),
     }
-    println!(
+    crate::outln!(
         "searched {} hypotheses, {} exact Chamfer distances, in {search_ms:.2} ms (library index {index_ms:.0} ms)",
-        r.hypotheses, r.exact_evaluations
+        r.hypotheses,
+        r.exact_evaluations
     );
     Ok(())
 }

@@ -73,7 +73,7 @@ impl StagePrinter {
                 waited_s,
             } => {
                 for (label, e) in self.objects.iter().zip(*estimates) {
-                    println!(
+                    crate::outln!(
                         "estimate {label:<8} centroid ({:.3}, {:.3}, {:.3}) m, yaw {:6.1} deg, observable {}, {} clouds",
                         e.centroid_m[0],
                         e.centroid_m[1],
@@ -83,7 +83,7 @@ impl StagePrinter {
                         e.updates
                     );
                 }
-                println!("settled after {waited_s:.1} s");
+                crate::outln!("settled after {waited_s:.1} s");
             }
             RunEvent::Retrieved {
                 retrieval,
@@ -95,7 +95,7 @@ impl StagePrinter {
                     .zip(&retrieval.object_yaw_rad)
                     .map(|(l, y)| format!("{l} {:.1} deg", y.to_degrees()))
                     .collect();
-                println!(
+                crate::outln!(
                     "retrieved demonstration {} ({demo_name}): score {:.4e} m^2, runner-up margin {:.4e} m^2; yaws {} ({:.2} ms)",
                     retrieval.demo,
                     retrieval.score,
@@ -127,7 +127,7 @@ impl StagePrinter {
                 } else {
                     format!(", holding {}", s.holding.join(", "))
                 };
-                println!(
+                crate::outln!(
                     "subtask {} {:?} {}: aligned in {} cycles ({:.1} s){held}; frame ({:.3}, {:.3}, {:.3}) m, yaw {:.1} deg ({:?})",
                     s.index + 1,
                     s.kind,
@@ -154,7 +154,7 @@ impl StagePrinter {
                     ),
                     _ => String::new(),
                 };
-                println!(
+                crate::outln!(
                     "subtask {}: executed {commands} steps ({:.1} s) open loop in the frozen frame{tail}",
                     subtask + 1,
                     *commands as f64 / self.rate_hz
@@ -200,7 +200,7 @@ pub fn close_recording(
     let frames = writer.frames();
     match writer.finish() {
         Ok(_) => {
-            println!("recorded {frames} frames of the run");
+            crate::outln!("recorded {frames} frames of the run");
             Ok(())
         }
         Err(e) if run_failed => {
@@ -213,7 +213,7 @@ pub fn close_recording(
 
 /// Print the summary lines of a finished run.
 pub fn print_report(report: &RunReport) {
-    println!(
+    crate::outln!(
         "task done: {} subtasks with demonstration {} in {} cycles ({} observations fused)",
         report.subtasks.len(),
         report.demo_name,
@@ -239,7 +239,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     let (which, task) = select_library(&args.instruction, &libraries)?;
     let library = &libraries[which];
-    println!(
+    crate::outln!(
         "task \"{}\": {}; library {} ({}, {} demonstrations)",
         args.instruction,
         task.key(),
@@ -252,7 +252,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let feed = match cell.frames.source {
         FrameSource::Simulated => {
             let world = SimWorld::from_cell(&cell).context("setting up the simulated cameras")?;
-            println!(
+            crate::outln!(
                 "frames: simulated, {} objects rendered by the cell's cameras",
                 world.scene().objects.len()
             );
@@ -261,7 +261,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         FrameSource::Socket => sidecar_feed(&cell, library.objects.clone())?,
     };
     let mut robot = HostLinkPort::attach(&cell.rt.link_path, wait)?;
-    println!("robot: dexmulti-rt on {}", cell.rt.link_path.display());
+    crate::outln!("robot: dexmulti-rt on {}", cell.rt.link_path.display());
     let mut recorder = if args.no_record {
         None
     } else {
@@ -271,7 +271,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 .map_or(0, |d| d.as_secs());
             PathBuf::from(format!("run-{secs}.mcap"))
         });
-        println!("recording the run into {}", path.display());
+        crate::outln!("recording the run into {}", path.display());
         Some((
             run_recorder(&path, &cell, Some(&cell_text), library, &args.instruction)?,
             path,
@@ -288,7 +288,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     // The recording is closed whatever happened: a failed run is the one to look at.
     if let Some((writer, path)) = recorder {
         close_recording(writer, result.is_err())?;
-        println!("the run's recording: {}", path.display());
+        crate::outln!("the run's recording: {}", path.display());
     }
     let report = result?;
     print_report(&report);
@@ -304,7 +304,7 @@ pub(crate) fn sidecar_feed(
     let path = &cell.frames.socket_path;
     let server = FrameServer::bind(path)
         .with_context(|| format!("listening for the camera sidecar on {}", path.display()))?;
-    println!(
+    crate::outln!(
         "frames: waiting for the camera sidecar on {}",
         path.display()
     );

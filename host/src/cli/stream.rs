@@ -153,7 +153,7 @@ pub fn run(args: &StreamArgs) -> anyhow::Result<()> {
     link.drain_states(&mut states);
     if let Some(s) = states.last() {
         let now = s.rt_time_ns;
-        println!(
+        crate::outln!(
             "attached to dexmulti-rt (pid {}): mode {} for {} ms; last setpoint {} ms before that; hand speed {:.3} rad/s; e-stop input {}",
             link.region().rt_pid(),
             mode_name(s.mode),
@@ -170,7 +170,7 @@ pub fn run(args: &StreamArgs) -> anyhow::Result<()> {
             }
         );
         if s.mode == mode::WATCHDOG_HOLD && s.mode_since_ns >= s.last_setpoint_rt_ns {
-            println!(
+            crate::outln!(
                 "the controller entered its watchdog hold {} ms after the last setpoint",
                 (s.mode_since_ns - s.last_setpoint_rt_ns) / 1_000_000
             );
@@ -181,7 +181,7 @@ pub fn run(args: &StreamArgs) -> anyhow::Result<()> {
     let period_ns = (1e9 / args.rate) as u64;
     let first = trajectory.sample(0.0);
     let last = trajectory.sample(trajectory.duration_s());
-    println!(
+    crate::outln!(
         "streaming {} ({:.1} s, {} rows) at {} Hz after a {:.1} s approach; settle {:.1} s",
         args.trajectory.display(),
         trajectory.duration_s(),
@@ -277,16 +277,20 @@ fn report(
         .zip(&end.hand_rad)
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
-    println!(
+    crate::outln!(
         "{} states scored (reference delayed {:.2} s)",
         arm_pos.samples.len(),
         args.lag_s
     );
-    println!(
+    crate::outln!(
         "{:<22} {:>10} {:>10} {:>10} {:>10}",
-        "device", "max", "rms", "final", "tolerance"
+        "device",
+        "max",
+        "rms",
+        "final",
+        "tolerance"
     );
-    println!(
+    crate::outln!(
         "{:<22} {:>10.4} {:>10.4} {:>10.4} {:>10.4}",
         "arm position (m)",
         arm_pos.max(),
@@ -294,7 +298,7 @@ fn report(
         final_pos,
         args.tolerance_m
     );
-    println!(
+    crate::outln!(
         "{:<22} {:>10.4} {:>10.4} {:>10} {:>10.4}",
         "arm orientation (rad)",
         arm_rot.max(),
@@ -302,7 +306,7 @@ fn report(
         "",
         args.tolerance_rad
     );
-    println!(
+    crate::outln!(
         "{:<22} {:>10.4} {:>10.4} {:>10.4} {:>10.4}",
         "hand joints (rad)",
         hand.max(),
@@ -311,7 +315,7 @@ fn report(
         args.tolerance_rad
     );
     let c = &final_state.counters;
-    println!(
+    crate::outln!(
         "controller: mode {}, {} setpoints accepted, {} rejected (last: {}), {} watchdog holds, {} hand / {} arm errors",
         mode_name(final_state.mode),
         c.setpoints_accepted,
@@ -339,6 +343,6 @@ fn report(
     {
         bail!("tracking error above tolerance");
     }
-    println!("tracking within tolerance");
+    crate::outln!("tracking within tolerance");
     Ok(())
 }

@@ -129,7 +129,7 @@ fn serve_allegro(args: &VirtualAllegroArgs) -> anyhow::Result<()> {
         s.faults.drop_probability = drop_rate;
         s.faults.delay_s = args.delay_ms / 1000.0;
     });
-    println!("{}", server.local_addr());
+    crate::outln!("{}", server.local_addr());
     tracing::info!(
         "virtual Allegro Hand v4 (serial SAH040{}) on bus {:?}, socketcand at {}; Ctrl-C to stop",
         args.serial,
@@ -187,7 +187,7 @@ fn serve_leap(args: &VirtualLeapArgs) -> anyhow::Result<()> {
             bus.inject_overload(id);
         }
     });
-    println!("{}", server.path().display());
+    crate::outln!("{}", server.path().display());
     tracing::info!(
         pty = %server.slave_path().display(),
         baud = args.baud,
@@ -229,9 +229,9 @@ fn serve_xarm(args: &VirtualXarmArgs) -> anyhow::Result<()> {
     for warning in emulator.warnings() {
         tracing::warn!("{warning}");
     }
-    println!("xarm control {}", emulator.control_addr());
+    crate::outln!("xarm control {}", emulator.control_addr());
     for kind in [ReportKind::Normal, ReportKind::Rich, ReportKind::Real] {
-        println!(
+        crate::outln!(
             "xarm report {} {} ({} Hz)",
             kind.name(),
             emulator.report_addr(kind),
