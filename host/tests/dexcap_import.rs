@@ -85,7 +85,8 @@ fn frames_are_imported_in_numeric_order_with_their_values() {
     assert!(task.source.starts_with("dexcap-import"), "{}", task.source);
     assert_eq!(rec.frames.len(), 3);
     for (i, (frame, k)) in rec.frames.iter().zip([0usize, 2, 10]).enumerate() {
-        assert!((frame.time_s - i as f64 / 10.0).abs() < 1e-12, "frame {i}");
+        // Frame numbers count periods at 10 Hz: the missing ones are gaps in time.
+        assert!((frame.time_s - k as f64 / 10.0).abs() < 1e-12, "frame {i}");
         let tcp = frame.tcp.as_ref().unwrap();
         let x = 0.4 + 0.01 * k as f64;
         assert_eq!(tcp.position_m, [x, 0.1, 0.3], "frame {i}");
@@ -136,7 +137,7 @@ fn malformed_files_are_refused_and_named() {
     let d = scratch("bad");
     let src = d.join("demo");
     let f = write_frame(&src, 0);
-    let cases: [(&str, &str, &str); 6] = [
+    let cases: [(&str, &str, &str); 9] = [
         (
             "pose.txt",
             "1 0 0 0\n0 1 0 0\n0 0 1 0\n",
@@ -164,6 +165,22 @@ fn malformed_files_are_refused_and_named() {
             "not a finite number",
         ),
         ("arm_joints.txt", "0 0 0", "3 numbers, expected 7"),
+        // Finite but implausible: millimetres for metres, degrees for radians.
+        (
+            "pose.txt",
+            "1 0 0 450\n0 1 0 0\n0 0 1 300\n0 0 0 1\n",
+            "beyond 10 m of the base",
+        ),
+        (
+            "hand_joints.txt",
+            "0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 90",
+            "joint 15 is 90 rad",
+        ),
+        (
+            "arm_joints.txt",
+            "0 0 0 0 -1e6 0 0",
+            "joint 4 is -1000000 rad",
+        ),
     ];
     for (file, text, reason) in cases {
         write_frame(&src, 0);
@@ -181,12 +198,75 @@ fn malformed_files_are_refused_and_named() {
     write_frame(&src, 0);
     std::fs::create_dir_all(f.join("objects")).unwrap();
     std::fs::write(f.join("objects/can.npy"), b"\x93NUMPY garbage").unwrap();
-    let err = import(&src, &d.join("out.mcap"), &header(), None).unwrap_err();
-    assert!(matches!(err, ImportError::Cloud(_)), "{err:?}");
+    let got = bad_file(&src, &d, "objects/can.npy");
+    assert!(got.contains("npy"), "{got}");
+    // Clouds with no points or a non-finite point.
+    write_cloud(&f.join("objects/can.npy"), &[]).unwrap();
+    let got = bad_file(&src, &d, "objects/can.npy");
+    assert!(got.contains("no points"), "{got}");
+    write_cloud(
+        &f.join("objects/can.npy"),
+        &[[0.5, 0.0, 0.0], [f64::NAN, 0.0, 0.0]],
+    )
+    .unwrap();
+    let got = bad_file(&src, &d, "objects/can.npy");
+    assert!(got.contains("point 1 is not finite"), "{got}");
+    std::fs::remove_dir_all(f.join("objects")).unwrap();
+    // Two folders with one frame number.
+    write_frame(&src, 1);
+    std::fs::rename(src.join("frame_1"), src.join("frame_01")).unwrap();
+    write_frame(&src, 1);
+    let got = bad_file(&src, &d, "frame_1");
+    assert!(got.contains("frame number 1 is also"), "{got}");
+    std::fs::remove_dir_all(src.join("frame_01")).unwrap();
     let empty = d.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
     let err = import(&empty, &d.join("out.mcap"), &header(), None).unwrap_err();
     assert!(matches!(err, ImportError::NoFrames { .. }), "{err:?}");
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// A failed import leaves the output as it was, with no partial file beside it: an
+/// existing recording survives, and none appears where there was none.
+#[test]
+fn a_failed_import_leaves_the_output_as_it_was() {
+    let d = scratch("atomic");
+    let src = d.join("demo");
+    for k in 0..5 {
+        write_frame(&src, k);
+    }
+    let out = d.join("demo.mcap");
+    assert_eq!(import(&src, &out, &header(), None).unwrap().frames, 5);
+    let before = std::fs::read(&out).unwrap();
+    // Frame 3 goes bad after frames 0-2 have been written.
+    std::fs::write(src.join("frame_3/hand_joints.txt"), "0 0 0").unwrap();
+    let got = bad_file(&src, &d, "frame_3/hand_joints.txt");
+    assert!(got.contains("3 numbers"), "{got}");
+    assert!(import(&src, &out, &header(), None).is_err());
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        before,
+        "the recording is untouched"
+    );
+    let fresh = d.join("fresh.mcap");
+    assert!(import(&src, &fresh, &header(), None).is_err());
+    let left: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n != "demo")
+        .collect();
+    assert_eq!(left, ["demo.mcap"], "no new or partial files");
+    assert_eq!(read_recording(&out).unwrap().frames.len(), 5);
+    // An object listed twice is refused before anything is read.
+    let mut twice = header();
+    twice.objects = vec!["box".into(), "box".into()];
+    std::fs::write(src.join("frame_3/hand_joints.txt"), hand_text(3)).unwrap();
+    let err = import(&src, &fresh, &twice, None).unwrap_err();
+    assert!(
+        matches!(&err, ImportError::DuplicateObject { label, position: 1 } if label == "box"),
+        "{err:?}"
+    );
+    assert!(!fresh.exists());
     std::fs::remove_dir_all(&d).unwrap();
 }
 

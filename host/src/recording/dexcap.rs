@@ -2,7 +2,8 @@
 //! (`STEP1_collect_data`: one `frame_<k>/` folder per frame with images and text files):
 //!
 //! ```text
-//! DIR/frame_<k>/            k = 0, 1, 2 ... (numeric order is time order, at the cell's rate)
+//! DIR/frame_<k>/            k = 0, 1, 2 ... (frame k is at (k - first k) / rate: a missing
+//!                           number is a gap in time, not the next frame)
 //!   pose.txt                4 x 4 homogeneous TCP pose in the robot base frame (m), 4 rows
 //!   hand_joints.txt         16 hand joint angles (rad, hardware order), whitespace-separated
 //!   arm_joints.txt          optional: 7 xArm joint angles (rad)
@@ -10,6 +11,12 @@
 //!   color_image.jpg         optional: stored as is (camera "chest", CompressedImage jpeg)
 //!   depth_image.png         optional: stored as is (camera "chest", CompressedImage png)
 //! ```
+//!
+//! Values are checked for being plausible, not only finite: TCP positions within
+//! [`MAX_POSITION_M`] of the base, joint angles within [`MAX_JOINT_RAD`], object clouds
+//! non-empty with finite points. The recording is written to a temporary file beside
+//! `output` and renamed over it once every frame is in: a failed import leaves `output`
+//! as it was (no partial recording that looks complete).
 //!
 //! DexCap's own `pose*.txt` are tracker poses and its `*_hand_joint.txt` are glove key
 //! points: retarget them to robot TCP poses and hand joints first (as DexCap's STEP2
@@ -21,9 +28,15 @@ use super::model::{CameraFrame, EncodedImage, Frame, ObjectCloud, TaskInfo};
 use super::{RecordingError, RecordingWriter};
 use crate::kinematics::Transform;
 use crate::kinematics::transform::det3;
-use crate::perception::io::{CloudIoError, read_cloud};
+use crate::perception::io::read_cloud;
 use crate::skills::library::Pose;
 use rt_controller::math::quat_normalize;
+
+/// Largest distance of an imported TCP position from the robot base, per axis (m): an
+/// xArm 7 reaches 0.7 m; anything beyond this is a unit or frame mistake.
+pub const MAX_POSITION_M: f64 = 10.0;
+/// Largest magnitude of an imported joint angle (rad): two turns either way.
+pub const MAX_JOINT_RAD: f64 = 4.0 * std::f64::consts::PI;
 
 /// What the import writes into the recording's task.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,9 +91,16 @@ pub enum ImportError {
         /// What is wrong.
         reason: String,
     },
-    /// An object cloud file could not be read.
-    #[error(transparent)]
-    Cloud(#[from] CloudIoError),
+    /// An object label is given twice.
+    #[error(
+        "object {label:?} is listed twice (at position {position}); each object needs its own label"
+    )]
+    DuplicateObject {
+        /// The label.
+        label: String,
+        /// Its second position in the list (from 0).
+        position: usize,
+    },
     /// Writing the recording failed.
     #[error(transparent)]
     Recording(#[from] RecordingError),
@@ -102,6 +122,38 @@ fn numbers(path: &Path) -> Result<Vec<f64>, ImportError> {
                 })
         })
         .collect()
+}
+
+/// `N` joint angles (rad), each within ±[`MAX_JOINT_RAD`].
+fn joints<const N: usize>(path: &Path) -> Result<[f64; N], ImportError> {
+    let v = fixed::<N>(path)?;
+    if let Some((j, q)) = v.iter().enumerate().find(|(_, q)| q.abs() > MAX_JOINT_RAD) {
+        return Err(ImportError::BadFile {
+            path: path.to_path_buf(),
+            reason: format!(
+                "joint {j} is {q} rad, beyond ±{MAX_JOINT_RAD:.2} rad (degrees instead of radians?)"
+            ),
+        });
+    }
+    Ok(v)
+}
+
+/// The object cloud in `path`: read, non-empty, every point finite.
+fn object_cloud(path: &Path) -> Result<Vec<crate::perception::Point3>, ImportError> {
+    let bad = |reason: String| ImportError::BadFile {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let points = read_cloud(path).map_err(|e| bad(e.to_string()))?;
+    if points.is_empty() {
+        return Err(bad(
+            "no points (leave the file out for a frame where the object is not seen)".into(),
+        ));
+    }
+    if let Some(i) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+        return Err(bad(format!("point {i} is not finite: {:?}", points[i])));
+    }
+    Ok(points)
 }
 
 fn fixed<const N: usize>(path: &Path) -> Result<[f64; N], ImportError> {
@@ -142,9 +194,15 @@ pub fn read_pose(path: &Path) -> Result<Pose, ImportError> {
             "the upper-left 3 x 3 block is a reflection (determinant {det:.3}), not a rotation"
         )));
     }
+    let translation = [m[3], m[7], m[11]];
+    if translation.iter().any(|v| v.abs() > MAX_POSITION_M) {
+        return Err(bad(format!(
+            "the translation {translation:?} is beyond {MAX_POSITION_M} m of the base (millimetres instead of metres?)"
+        )));
+    }
     let t = Transform {
         rotation,
-        translation: [m[3], m[7], m[11]],
+        translation,
     };
     // Within the tolerance the rows are not exactly orthonormal (files often round to a
     // few decimals), and neither is the quaternion converted from them: normalised here,
@@ -175,6 +233,13 @@ fn frame_dirs(dir: &Path) -> Result<Vec<(u64, PathBuf)>, ImportError> {
         }
     }
     out.sort();
+    // `frame_1` and `frame_01` would be two frames at one time.
+    if let Some(w) = out.windows(2).find(|w| w[0].0 == w[1].0) {
+        return Err(ImportError::BadFile {
+            path: w[1].1.clone(),
+            reason: format!("frame number {} is also {}", w[1].0, w[0].1.display()),
+        });
+    }
     if out.is_empty() {
         return Err(ImportError::NoFrames {
             dir: dir.to_path_buf(),
@@ -198,10 +263,10 @@ fn read_bytes(path: &Path) -> Result<Option<Vec<u8>>, ImportError> {
 /// One frame folder as a frame at `time_s`.
 pub fn read_frame(dir: &Path, objects: &[String], time_s: f64) -> Result<Frame, ImportError> {
     let tcp = read_pose(&dir.join("pose.txt"))?;
-    let hand = fixed::<16>(&dir.join("hand_joints.txt"))?;
+    let hand = joints::<16>(&dir.join("hand_joints.txt"))?;
     let arm_path = dir.join("arm_joints.txt");
     let arm = if arm_path.exists() {
-        Some(fixed::<7>(&arm_path)?)
+        Some(joints::<7>(&arm_path)?)
     } else {
         None
     };
@@ -212,7 +277,7 @@ pub fn read_frame(dir: &Path, objects: &[String], time_s: f64) -> Result<Frame, 
             if p.exists() {
                 clouds.push(ObjectCloud {
                     label: label.clone(),
-                    points: read_cloud(&p)?,
+                    points: object_cloud(&p)?,
                     contact: None,
                 });
                 break;
@@ -270,10 +335,49 @@ pub fn import(
         hand_mount_orientation_wxyz: [1.0, 0.0, 0.0, 0.0],
         start_time_ns: 0,
     };
-    let mut writer = RecordingWriter::create(output, &task, cell_config, &[])?;
+    if let Some((i, label)) = header
+        .objects
+        .iter()
+        .enumerate()
+        .find(|(i, l)| header.objects[..*i].contains(l))
+    {
+        return Err(ImportError::DuplicateObject {
+            label: label.clone(),
+            position: i,
+        });
+    }
+    let mut partial = output.as_os_str().to_owned();
+    partial.push(".partial");
+    let partial = PathBuf::from(partial);
+    let written = write_frames(&frames, &partial, &task, header, cell_config).and_then(|s| {
+        std::fs::rename(&partial, output).map_err(|source| ImportError::Io {
+            path: output.to_path_buf(),
+            source,
+        })?;
+        Ok(s)
+    });
+    if written.is_err() {
+        // Best effort: the error says what failed; a leftover is overwritten next time.
+        let _ = std::fs::remove_file(&partial);
+    }
+    written
+}
+
+/// The frames of `frames` (numbered folders) into a new recording at `path`.
+fn write_frames(
+    frames: &[(u64, PathBuf)],
+    path: &Path,
+    task: &TaskInfo,
+    header: &ImportHeader,
+    cell_config: Option<&str>,
+) -> Result<ImportSummary, ImportError> {
+    let first = frames.first().map_or(0, |(k, _)| *k);
+    let mut writer = RecordingWriter::create(path, task, cell_config, &[])?;
     let mut summary = ImportSummary::default();
-    for (i, (_, path)) in frames.iter().enumerate() {
-        let frame = read_frame(path, &header.objects, i as f64 / header.rate_hz)?;
+    for (k, dir) in frames {
+        // Frame numbers count periods: a missing number is a gap in time.
+        let time_s = (k - first) as f64 / header.rate_hz;
+        let frame = read_frame(dir, &header.objects, time_s)?;
         summary.frames += 1;
         summary.with_clouds += usize::from(!frame.objects.is_empty());
         summary.with_color += usize::from(frame.cameras.iter().any(|c| c.color.is_some()));
