@@ -82,9 +82,36 @@ fn record_inspect_build_show_retrieve() {
     ] {
         assert!(text.contains(want), "{want:?} missing from\n{text}");
     }
+    // Each channel once (the summary section repeats the channel records).
+    let box_rows = text
+        .lines()
+        .filter(|l| l.trim_start().starts_with("/objects/box/cloud"));
+    assert_eq!(box_rows.count(), 1, "{text}");
     let json: serde_json::Value =
         serde_json::from_str(&stdout(&run(&["inspect", "--json", p(&recs[0])]))).unwrap();
     assert_eq!(json["frames"], 200);
+    let topics: Vec<&str> = json["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["topic"].as_str().unwrap())
+        .collect();
+    let mut unique = topics.clone();
+    unique.sort_unstable();
+    unique.dedup();
+    assert_eq!(unique.len(), topics.len(), "{topics:?}");
+    // The output may not be one of the inputs: the library would replace a recording.
+    let out = run(&[
+        "library",
+        "build",
+        p(&recs[0]),
+        p(&recs[1]),
+        "-o",
+        p(&recs[1]),
+    ]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("is the input"), "{}", stderr(&out));
+    assert!(run(&["inspect", p(&recs[1])]).status.success());
     let lib = d.join("lib.dexlib");
     let out = run(&["library", "build", p(&recs[0]), p(&recs[1]), "-o", p(&lib)]);
     assert!(out.status.success());

@@ -41,14 +41,18 @@ fn step() -> impl Strategy<Value = SkillStep> {
     (
         finite(),
         [finite(), finite(), finite()],
-        [finite(), finite(), finite(), finite()],
+        (0.5f64..1.0, -1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0),
         proptest::collection::vec(finite(), 16),
     )
-        .prop_map(|(time_s, position_m, orientation_wxyz, hand)| SkillStep {
+        .prop_map(|(time_s, position_m, (w, x, y, z), hand)| SkillStep {
             time_s,
             tcp: Pose {
                 position_m,
-                orientation_wxyz,
+                // A unit quaternion, as every library's (w >= 0.5 keeps the norm away from 0).
+                orientation_wxyz: {
+                    let n = (w * w + x * x + y * y + z * z).sqrt();
+                    [w / n, x / n, y / n, z / n]
+                },
             },
             hand_targets_rad: hand.try_into().unwrap(),
         })
@@ -60,7 +64,9 @@ fn skill(label: String) -> impl Strategy<Value = Skill> {
         0usize..5,
         proptest::collection::vec(step(), 1..6),
     )
-        .prop_map(move |(start, offset, steps)| {
+        .prop_map(move |(start, offset, mut steps)| {
+            // Steps in time order, as every library's.
+            steps.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
             let keyframe = start + offset.min(steps.len() - 1);
             Skill {
                 object: label.clone(),
@@ -90,9 +96,12 @@ fn demonstration(i: usize) -> impl Strategy<Value = Demonstration> {
 
 fn library() -> impl Strategy<Value = Library> {
     (
-        proptest::collection::vec(0usize..1, 0..4),
+        proptest::collection::vec(0usize..1, 1..4),
         ".{0,20}",
-        proptest::option::of("[a-z]{1,8}"),
+        proptest::option::of(prop_oneof![
+            Just("allegro".to_string()),
+            Just("leap".to_string())
+        ]),
         1.0f64..100.0,
     )
         .prop_flat_map(|(n, instruction, hand, rate)| {
@@ -109,6 +118,15 @@ fn library() -> impl Strategy<Value = Library> {
                 demonstrations,
             },
         )
+}
+
+/// The steps of the first skill with at least `n` steps.
+fn with_steps(lib: &mut Library, n: usize) -> Option<&mut Vec<SkillStep>> {
+    lib.demonstrations
+        .iter_mut()
+        .flat_map(|d| d.skills.iter_mut())
+        .find(|s| s.steps.len() >= n)
+        .map(|s| &mut s.steps)
 }
 
 proptest! {
@@ -136,6 +154,47 @@ proptest! {
         let i = ((at * bytes.len() as f64) as usize).min(bytes.len() - 1);
         bytes[i] ^= 1 << bit;
         prop_assert!(decode(&bytes).is_err());
+    }
+
+    /// Each value a reader relies on beyond finiteness is checked (on write, and by the
+    /// same `validate` on read): the step rate, the hand type, at least one
+    /// demonstration, unit quaternions and steps in time order.
+    #[test]
+    fn a_library_that_breaks_a_rule_is_refused(
+        lib in library(),
+        which in 0usize..7,
+        rate in prop_oneof![Just(0.0), Just(-10.0), Just(f64::NAN), Just(1e6)],
+    ) {
+        let mut bad = lib.clone();
+        let want_bad_value = match which {
+            0 => {
+                bad.control_rate_hz = rate;
+                false
+            }
+            1 => {
+                bad.hand = Some("shadow".into());
+                false
+            }
+            2 => {
+                bad.demonstrations.clear();
+                false
+            }
+            3 | 4 => {
+                let Some(steps) = with_steps(&mut bad, 1) else { return Ok(()) };
+                steps[0].tcp.orientation_wxyz = if which == 3 { [0.0; 4] } else { [1.0, 0.0, 0.0, 0.01] };
+                true
+            }
+            _ => {
+                let Some(steps) = with_steps(&mut bad, 2) else { return Ok(()) };
+                let last = steps.len() - 1;
+                steps[last].time_s = steps[last - 1].time_s - if which == 5 { 1e-9 } else { 5.0 };
+                true
+            }
+        };
+        prop_assert!(lib.validate().is_ok());
+        let e = bad.validate().unwrap_err();
+        prop_assert_eq!(matches!(e, LibraryError::BadValue { .. }), want_bad_value, "{}", e);
+        prop_assert!(matches!(encode(&bad), Err(FormatError::Invalid(_))));
     }
 
     #[test]

@@ -81,7 +81,34 @@ pub fn run(cmd: LibraryCommand) -> anyhow::Result<()> {
     }
 }
 
+/// Refuses an output that is one of the inputs: the library would replace the file it
+/// was built from.
+fn refuse_output_among<'a>(
+    output: &Path,
+    inputs: impl IntoIterator<Item = &'a Path>,
+) -> anyhow::Result<()> {
+    use std::os::unix::fs::MetadataExt as _;
+    let Ok(out) = std::fs::metadata(output) else {
+        // No such file yet: it cannot be an input (an input that does not exist fails
+        // when it is read).
+        return Ok(());
+    };
+    for input in inputs {
+        if let Ok(i) = std::fs::metadata(input)
+            && (i.dev(), i.ino()) == (out.dev(), out.ino())
+        {
+            bail!(
+                "the output {} is the input {}: writing the library would replace it",
+                output.display(),
+                input.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 fn build(recordings: &[PathBuf], output: &Path, config: Option<&Path>) -> anyhow::Result<()> {
+    refuse_output_among(output, recordings.iter().map(PathBuf::as_path))?;
     let cell = load_config(config)?;
     let cfg = BuildConfig {
         skills: cell.skills.clone(),
@@ -252,6 +279,7 @@ fn from_clouds(
     output: &Path,
     config: Option<&Path>,
 ) -> anyhow::Result<()> {
+    refuse_output_among(output, objects.iter().map(|(_, p)| p.as_path()))?;
     let cell = load_config(config)?;
     let mut labels = Vec::with_capacity(objects.len());
     let mut clouds = Vec::with_capacity(objects.len());

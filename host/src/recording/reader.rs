@@ -212,6 +212,16 @@ impl State {
                 self.schemas.insert(header.id, header.name);
             }
             mcap::records::Record::Channel(c) => {
+                // The summary section repeats every channel record: one channel, counted once.
+                if let Some(known) = self.channels.get(&c.id) {
+                    if known.topic == c.topic {
+                        return Ok(());
+                    }
+                    return Err(format!(
+                        "channel {} is {:?} and again {:?}",
+                        c.id, known.topic, c.topic
+                    ));
+                }
                 let schema = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
                 self.stats.push(ChannelStats {
                     topic: c.topic.clone(),

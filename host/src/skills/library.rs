@@ -186,6 +186,24 @@ pub enum LibraryError {
         /// What is wrong.
         what: String,
     },
+    /// No demonstrations.
+    #[error("the library of task {task:?} has no demonstrations")]
+    NoDemonstrations {
+        /// Task.
+        task: String,
+    },
+    /// The step rate is not a positive rate the controller can run.
+    #[error("control rate {rate_hz} Hz: must be finite, > 0 and at most {MAX_CONTROL_RATE_HZ} Hz")]
+    BadControlRate {
+        /// The rate (Hz).
+        rate_hz: f64,
+    },
+    /// A hand type the project does not drive.
+    #[error("hand {hand:?}: not a known hand (allegro or leap)")]
+    UnknownHand {
+        /// The hand type.
+        hand: String,
+    },
     /// Skills not in the objects' order.
     #[error("demonstration {demo:?}: skills {got:?} are not the objects {expected:?} in order")]
     SkillOrder {
@@ -197,6 +215,14 @@ pub enum LibraryError {
         got: Vec<String>,
     },
 }
+
+/// Largest step rate a library may declare (Hz): the controller's setpoint link runs at
+/// the cell's rate, 10 Hz by default.
+pub const MAX_CONTROL_RATE_HZ: f64 = 1000.0;
+/// Hand types a library may name.
+pub const KNOWN_HANDS: [&str; 2] = ["allegro", "leap"];
+/// How far a step's quaternion may be from unit length.
+const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
 
 fn finite(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
@@ -237,6 +263,22 @@ impl Library {
             if self.objects[..i].contains(l) {
                 return Err(LibraryError::DuplicateObject { label: l.clone() });
             }
+        }
+        if self.demonstrations.is_empty() {
+            return Err(LibraryError::NoDemonstrations {
+                task: self.task.clone(),
+            });
+        }
+        let rate_hz = self.control_rate_hz;
+        if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= MAX_CONTROL_RATE_HZ) {
+            return Err(LibraryError::BadControlRate { rate_hz });
+        }
+        if let Some(hand) = self
+            .hand
+            .as_ref()
+            .filter(|h| !KNOWN_HANDS.contains(&h.as_str()))
+        {
+            return Err(LibraryError::UnknownHand { hand: hand.clone() });
         }
         for demo in &self.demonstrations {
             let bad = |what: String| LibraryError::BadValue {
@@ -285,7 +327,7 @@ impl Library {
                         s.steps.len()
                     )));
                 }
-                for st in &s.steps {
+                for (i, st) in s.steps.iter().enumerate() {
                     if !(st.time_s.is_finite()
                         && finite(&st.tcp.position_m)
                         && finite(&st.tcp.orientation_wxyz)
@@ -294,6 +336,27 @@ impl Library {
                         return Err(bad(format!(
                             "skill of {:?} has a non-finite step",
                             s.object
+                        )));
+                    }
+                    let norm = st
+                        .tcp
+                        .orientation_wxyz
+                        .iter()
+                        .map(|v| v * v)
+                        .sum::<f64>()
+                        .sqrt();
+                    if (norm - 1.0).abs() > UNIT_QUATERNION_TOLERANCE {
+                        return Err(bad(format!(
+                            "skill of {:?}, step {i}: the TCP quaternion has norm {norm}, not 1",
+                            s.object
+                        )));
+                    }
+                    if i > 0 && st.time_s < s.steps[i - 1].time_s {
+                        return Err(bad(format!(
+                            "skill of {:?}, step {i}: time {} s is before the step before it ({} s)",
+                            s.object,
+                            st.time_s,
+                            s.steps[i - 1].time_s
                         )));
                     }
                 }
