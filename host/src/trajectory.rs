@@ -29,6 +29,10 @@ pub struct Trajectory {
 }
 
 /// A trajectory file could not be used.
+/// Latest time a trajectory row may have (s): a day. Times are streamed as nanosecond
+/// offsets, and a row beyond this is a unit mistake, not a trajectory.
+pub const MAX_TIME_S: f64 = 86_400.0;
+
 #[derive(Debug, thiserror::Error)]
 pub enum TrajectoryError {
     /// Unreadable.
@@ -83,6 +87,8 @@ impl Trajectory {
     /// Parse CSV text (`path` names it in errors).
     pub fn parse(text: &str, path: &Path) -> Result<Self, TrajectoryError> {
         let p = || path.to_path_buf();
+        // Spreadsheets save CSV with a byte-order mark before the header.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut lines = text
             .lines()
             .enumerate()
@@ -139,6 +145,14 @@ impl Trajectory {
                     path: p(),
                     line: line_no,
                     message: format!("quaternion {q:?} is not unit length"),
+                });
+            }
+            if !(0.0..=MAX_TIME_S).contains(&v[0]) {
+                return Err(TrajectoryError::Value {
+                    path: p(),
+                    line: line_no,
+                    column: "t".into(),
+                    message: format!("{} s is outside 0..={MAX_TIME_S} s", v[0]),
                 });
             }
             if let Some(last) = points.last()
@@ -288,6 +302,26 @@ mod tests {
             Trajectory::parse(HEAD, Path::new("a.csv")),
             Err(TrajectoryError::Empty { .. })
         ));
+        // Negative times and times beyond a day are unit mistakes.
+        for t in [-1.0, 1e300, MAX_TIME_S * 1.001] {
+            let far = format!("{HEAD}{}{}", row(0.0, 0.4, 0.0), row(t, 0.4, 0.0));
+            let e = Trajectory::parse(&far, Path::new("a.csv"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("a.csv:3") && e.contains("outside 0..="),
+                "{t}: {e}"
+            );
+        }
+        // A byte-order mark before the header (as spreadsheets write) is not a column.
+        let bom = format!("\u{feff}{HEAD}{}", row(0.0, 0.4, 0.0));
+        assert_eq!(
+            Trajectory::parse(&bom, Path::new("a.csv"))
+                .unwrap()
+                .points()
+                .len(),
+            1
+        );
         assert!(matches!(
             Trajectory::load(Path::new("/nonexistent.csv")),
             Err(TrajectoryError::Io { .. })

@@ -267,3 +267,43 @@ fn record_from_the_cell_while_it_executes_a_trajectory() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `stream`'s numbers are checked before anything is attached: a NaN or negative
+/// tolerance would pass every error, and durations of 1e300 s overflowed the clock's
+/// nanoseconds (a skipped approach, an immediate give-up).
+#[test]
+fn stream_refuses_tolerances_and_durations_it_cannot_use() {
+    for (flag, value, says) in [
+        (
+            "--tolerance-m",
+            "nan",
+            "--tolerance-m must be a positive number",
+        ),
+        (
+            "--tolerance-rad",
+            "-0.1",
+            "--tolerance-rad must be a positive number",
+        ),
+        (
+            "--lag-s",
+            "20",
+            "--lag-s must be a number of seconds in 0..=5",
+        ),
+        ("--approach-s", "1e300", "--approach-s must be"),
+        ("--settle-s", "inf", "--settle-s must be"),
+        ("--wait-s", "1e300", "--wait-s must be"),
+    ] {
+        let out = dexmulti()
+            .args(["stream", "--config", "/nonexistent/cell.toml"])
+            .args([
+                "--trajectory",
+                "/nonexistent/t.csv",
+                &format!("{flag}={value}"),
+            ])
+            .output()
+            .unwrap();
+        let t = text(&out);
+        assert!(!out.status.success(), "{flag} {value}: {t}");
+        assert!(t.contains(says), "{flag} {value}: {t}");
+    }
+}

@@ -114,7 +114,7 @@ fn count(
         }
         cycle.run_once(&clock, *deadline);
         if i.is_multiple_of(64) {
-            host.newest_state();
+            host.newest_state().unwrap();
         }
     };
     for i in 0..1000 {

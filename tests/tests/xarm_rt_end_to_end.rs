@@ -80,7 +80,7 @@ lock_memory = false
         std::thread::sleep(Duration::from_millis(20));
     };
     let first = loop {
-        if let Some(s) = host.newest_state() {
+        if let Some(s) = host.newest_state().unwrap() {
             break s;
         }
         assert!(Instant::now() < deadline, "no state from dexmulti-rt");
@@ -118,7 +118,7 @@ lock_memory = false
             };
             host.send(sp).ok();
         }
-        if let Some(s) = host.newest_state() {
+        if let Some(s) = host.newest_state().unwrap() {
             max_lag = max_lag.max(dist(
                 &s.tcp_commanded.position_m,
                 &s.tcp_measured.position_m,

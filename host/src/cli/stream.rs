@@ -56,6 +56,12 @@ pub struct StreamArgs {
     pub wait_s: f64,
 }
 
+/// Longest approach, settle or wait (s).
+const MAX_PHASE_S: f64 = 3600.0;
+/// Largest reference delay (s): the interpolator and the devices lag by a fraction of a
+/// second; more is a mistake.
+const MAX_LAG_S: f64 = 5.0;
+
 fn mode_name(m: u32) -> &'static str {
     match m {
         mode::IDLE => "idle",
@@ -124,14 +130,26 @@ pub fn run(args: &StreamArgs) -> anyhow::Result<()> {
         args.rate.is_finite() && (1.0..=100.0).contains(&args.rate),
         "--rate must be 1..=100 Hz"
     );
-    for (name, v) in [
-        ("approach-s", args.approach_s),
-        ("settle-s", args.settle_s),
-        ("lag-s", args.lag_s),
+    // Durations become nanosecond offsets on the monotonic clock: bounded, so that no
+    // sum of them overflows (and a typo of 1e300 is an error, not a skipped phase).
+    for (name, v, max) in [
+        ("approach-s", args.approach_s, MAX_PHASE_S),
+        ("settle-s", args.settle_s, MAX_PHASE_S),
+        ("wait-s", args.wait_s, MAX_PHASE_S),
+        ("lag-s", args.lag_s, MAX_LAG_S),
     ] {
         anyhow::ensure!(
-            v.is_finite() && v >= 0.0,
-            "--{name} must be a non-negative number"
+            v.is_finite() && (0.0..=max).contains(&v),
+            "--{name} must be a number of seconds in 0..={max}, got {v}"
+        );
+    }
+    for (name, v) in [
+        ("tolerance-m", args.tolerance_m),
+        ("tolerance-rad", args.tolerance_rad),
+    ] {
+        anyhow::ensure!(
+            v.is_finite() && v > 0.0,
+            "--{name} must be a positive number, got {v}"
         );
     }
     let config = CellConfig::load(&args.config)?;
@@ -150,7 +168,7 @@ pub fn run(args: &StreamArgs) -> anyhow::Result<()> {
         std::thread::sleep(Duration::from_millis(20));
     }
     let mut states: Vec<RtState> = Vec::new();
-    link.drain_states(&mut states);
+    link.drain_states(&mut states)?;
     if let Some(s) = states.last() {
         let now = s.rt_time_ns;
         crate::outln!(
@@ -198,7 +216,7 @@ pub fn run(args: &StreamArgs) -> anyhow::Result<()> {
         send(&link, setpoint(&first, seq, args.clear_faults && seq == 1))?;
         deadline += period_ns;
         sleep_until(deadline);
-        link.drain_states(&mut states);
+        link.drain_states(&mut states)?;
     }
     states.clear();
     let t0 = monotonic_ns();
@@ -216,7 +234,7 @@ pub fn run(args: &StreamArgs) -> anyhow::Result<()> {
         send(&link, setpoint(&w, seq, false))?;
         deadline += period_ns;
         sleep_until(deadline);
-        link.drain_states(&mut states);
+        link.drain_states(&mut states)?;
     }
     report(args, &trajectory, &states, t0, first_rejections)
 }
@@ -282,6 +300,13 @@ fn report(
         arm_pos.samples.len(),
         args.lag_s
     );
+    if arm_pos.samples.is_empty() {
+        bail!(
+            "no state to score: every state came before the delayed reference started (--lag-s {} against {:.1} s of trajectory and settle)",
+            args.lag_s,
+            trajectory.duration_s() + args.settle_s
+        );
+    }
     crate::outln!(
         "{:<22} {:>10} {:>10} {:>10} {:>10}",
         "device",

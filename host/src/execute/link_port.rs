@@ -64,7 +64,10 @@ impl HostLinkPort {
             }
         };
         let newest = loop {
-            if let Some(s) = link.newest_state() {
+            if let Some(s) = link
+                .newest_state()
+                .map_err(|e| ExecError::Robot(e.to_string()))?
+            {
                 break s;
             }
             if monotonic_ns() > give_up {
@@ -87,7 +90,11 @@ impl HostLinkPort {
 
 impl RobotPort for HostLinkPort {
     fn state(&mut self) -> Result<RobotState, ExecError> {
-        if let Some(s) = self.link.newest_state() {
+        if let Some(s) = self
+            .link
+            .newest_state()
+            .map_err(|e| ExecError::Robot(e.to_string()))?
+        {
             self.newest = Some(s);
         }
         let s = self

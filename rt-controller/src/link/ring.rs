@@ -11,6 +11,12 @@
 //! store of `tail`. Neither side ever waits, locks or allocates. All-zero memory is an
 //! empty ring, which is how a freshly mapped region starts.
 //!
+//! The counters live in memory the other process can write, so they are not trusted: a
+//! fill above `N`, which no pair of correct ends produces, is a corrupted ring. The
+//! consumer then reads nothing (it would read slots nobody published, and a loop that
+//! pops until empty would not end) and the producer writes nothing (the ring looks
+//! full); [`Ring::is_corrupt`] tells the two apart from an empty or full ring.
+//!
 //! When the ring is full, [`Ring::try_push`] hands the message back instead of dropping
 //! or overwriting anything (no message is ever modified while the other side may read
 //! it). The model check lives in `rt-controller/tests/loom_ring.rs`
@@ -113,6 +119,15 @@ impl<T: Copy, const N: usize> Ring<T, N> {
         head.wrapping_sub(tail).min(N as u64) as usize
     }
 
+    /// Whether the counters hold a fill above the capacity, which no correct producer
+    /// and consumer produce (the shared memory was written by something else). Such a
+    /// ring is never read from or written to.
+    pub fn is_corrupt(&self) -> bool {
+        let head = self.head.0.load(Ordering::Acquire);
+        let tail = self.tail.0.load(Ordering::Acquire);
+        head.wrapping_sub(tail) > N as u64
+    }
+
     /// Whether nothing is waiting.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
@@ -143,7 +158,8 @@ impl<T: Copy, const N: usize> Ring<T, N> {
     pub fn try_pop(&self) -> Option<T> {
         let tail = self.tail.0.load(Ordering::Relaxed);
         let head = self.head.0.load(Ordering::Acquire);
-        if head == tail {
+        // Empty, or corrupted counters (see the module docs): nothing to read.
+        if head == tail || head.wrapping_sub(tail) > N as u64 {
             return None;
         }
         let slot = self.slots.get((tail % N as u64) as usize)?;
@@ -192,6 +208,31 @@ mod tests {
         assert_eq!(ring.pop_newest(), Some((4, 3)));
         assert!(ring.is_empty());
         assert_eq!(ring.try_pop(), None);
+    }
+
+    /// Counters no correct pair of ends produces (as from memory another process
+    /// overwrote): nothing is read or written, and the ring says it is corrupt.
+    #[test]
+    fn corrupted_counters_are_neither_read_nor_written() {
+        for (head, tail) in [(5u64, 0u64), (u64::MAX / 2, 3), (0, 1), (7, 9)] {
+            let ring: Ring<u32, 4> = Ring::new();
+            ring.head.0.store(head, Ordering::Relaxed);
+            ring.tail.0.store(tail, Ordering::Relaxed);
+            assert!(ring.is_corrupt(), "{head} {tail}");
+            assert_eq!(ring.try_pop(), None);
+            assert_eq!(ring.pop_newest(), None);
+            assert_eq!(ring.try_push(1), Err(1));
+            assert_eq!(ring.tail.0.load(Ordering::Relaxed), tail, "tail untouched");
+            assert_eq!(ring.head.0.load(Ordering::Relaxed), head, "head untouched");
+        }
+        // A full ring and an empty one are not corrupt, whatever their counts.
+        let ring: Ring<u32, 4> = Ring::new();
+        ring.head.0.store(u64::MAX, Ordering::Relaxed);
+        ring.tail.0.store(u64::MAX - 4, Ordering::Relaxed);
+        assert!(!ring.is_corrupt());
+        assert_eq!(ring.try_push(1), Err(1));
+        ring.tail.0.store(u64::MAX, Ordering::Relaxed);
+        assert!(!ring.is_corrupt() && ring.try_pop().is_none());
     }
 
     #[test]

@@ -45,16 +45,39 @@ impl HostLink {
         self.link.region().setpoints.try_push(setpoint)
     }
 
-    /// The newest state, if any arrived (older ones are discarded).
-    pub fn newest_state(&self) -> Option<RtState> {
-        self.link.region().states.pop_newest().map(|(s, _)| s)
+    /// The newest state, if any arrived (older ones are discarded). Errors when a ring
+    /// of the link is corrupted.
+    pub fn newest_state(&self) -> Result<Option<RtState>, LinkError> {
+        self.check_rings()?;
+        Ok(self.link.region().states.pop_newest().map(|(s, _)| s))
     }
 
-    /// Every state waiting, oldest first, into `out`.
-    pub fn drain_states(&self, out: &mut Vec<RtState>) {
+    /// Every state waiting, oldest first, into `out`. Errors when a ring of the link is
+    /// corrupted.
+    pub fn drain_states(&self, out: &mut Vec<RtState>) -> Result<(), LinkError> {
+        self.check_rings()?;
         while let Some(s) = self.link.region().states.try_pop() {
             out.push(s);
         }
+        Ok(())
+    }
+
+    /// Errors when the setpoint or the state ring is corrupted (see
+    /// [`crate::link::ring`]): nothing would move through it again.
+    pub fn check_rings(&self) -> Result<(), LinkError> {
+        let region = self.link.region();
+        for (ring, corrupt) in [
+            ("setpoint", region.setpoints.is_corrupt()),
+            ("state", region.states.is_corrupt()),
+        ] {
+            if corrupt {
+                return Err(LinkError::CorruptRing {
+                    path: self.link.path().to_path_buf(),
+                    ring,
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Age of dexmulti-rt's heartbeat (ns).
@@ -76,5 +99,46 @@ impl HostLink {
 impl Drop for HostLink {
     fn drop(&mut self) {
         self.link.region().release_host(self.pid);
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use std::os::unix::fs::FileExt as _;
+
+    use super::*;
+    use crate::link::region::LinkRegion;
+
+    /// A state ring whose counters were overwritten (head far past tail, as from random
+    /// bytes in the shared file) is a typed error, and reads nothing: draining it used
+    /// to push states until memory ran out.
+    #[test]
+    fn a_corrupted_ring_is_an_error_not_an_endless_drain() {
+        let path = std::env::temp_dir().join(format!(
+            "dexmulti-host-link-corrupt-{}.link",
+            std::process::id()
+        ));
+        let rt = SharedLink::create(&path, 1).unwrap();
+        rt.region().rt_heartbeat(monotonic_ns());
+        let host = HostLink::attach(&path).unwrap();
+        let mut states = Vec::new();
+        host.drain_states(&mut states).unwrap();
+        assert_eq!(host.newest_state().unwrap(), None);
+        // The state ring's head is its first field.
+        let head_at = core::mem::offset_of!(LinkRegion, states) as u64;
+        let file = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+        file.write_at(&(u64::MAX / 3).to_le_bytes(), head_at)
+            .unwrap();
+        let err = host.drain_states(&mut states).unwrap_err();
+        assert!(
+            matches!(err, LinkError::CorruptRing { ring: "state", .. }),
+            "{err}"
+        );
+        assert!(err.to_string().contains("restart dexmulti-rt"), "{err}");
+        assert!(states.is_empty());
+        assert!(host.newest_state().is_err());
+        drop(host);
+        drop(rt);
     }
 }

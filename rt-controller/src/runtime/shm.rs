@@ -33,6 +33,16 @@ pub enum LinkError {
         /// The file.
         path: PathBuf,
     },
+    /// A ring's counters are corrupted (written by something other than its two ends).
+    #[error(
+        "link {path}: the {ring} ring is corrupted (its counters say more messages wait than it holds); restart dexmulti-rt"
+    )]
+    CorruptRing {
+        /// The file.
+        path: PathBuf,
+        /// Which ring (`setpoint` or `state`).
+        ring: &'static str,
+    },
     /// The region is not usable.
     #[error("link {path}: {error}")]
     Region {
