@@ -280,6 +280,11 @@ pub enum ConfigError {
     },
 }
 
+/// Slowest control tick (Hz).
+pub const MIN_TICK_RATE_HZ: f64 = 10.0;
+/// Fastest control tick (Hz).
+pub const MAX_TICK_RATE_HZ: f64 = 10_000.0;
+
 fn positive(name: &str, v: f64) -> Result<(), String> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -363,7 +368,16 @@ impl RtCellConfig {
             );
         }
         let r = &self.rt;
-        positive("[rt] tick_rate_hz", r.tick_rate_hz)?;
+        // A slow tick is a slow stop (a signal is seen between ticks) and no real-time
+        // control; a fast one is below the timer's resolution.
+        if !(r.tick_rate_hz.is_finite()
+            && (MIN_TICK_RATE_HZ..=MAX_TICK_RATE_HZ).contains(&r.tick_rate_hz))
+        {
+            return Err(format!(
+                "[rt] tick_rate_hz must be {MIN_TICK_RATE_HZ}..={MAX_TICK_RATE_HZ} Hz, got {}",
+                r.tick_rate_hz
+            ));
+        }
         positive("[rt] watchdog_ms", r.watchdog_ms)?;
         positive("[rt] quaternion_tolerance", r.quaternion_tolerance)?;
         if !(1..=99).contains(&r.priority) {
@@ -454,6 +468,18 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("priority"), "{e}");
+        for tick in ["0.2", "0", "nan", "1e6"] {
+            let e = RtCellConfig::from_toml(
+                &format!("[rt]\ntick_rate_hz = {tick}\n"),
+                Path::new("c.toml"),
+            )
+            .unwrap_err()
+            .to_string();
+            assert!(
+                e.contains("tick_rate_hz must be 10..=10000 Hz"),
+                "{tick}: {e}"
+            );
+        }
         let e = RtCellConfig::from_toml(
             "[arm]\nworkspace_min_m = [1, 0, 0]\n",
             Path::new("cell.toml"),
