@@ -152,7 +152,7 @@ impl Trajectory {
                     path: p(),
                     line: line_no,
                     column: "t".into(),
-                    message: format!("{} s is outside 0..={MAX_TIME_S} s", v[0]),
+                    message: format!("{:?} s is outside 0..={MAX_TIME_S} s", v[0]),
                 });
             }
             if let Some(last) = points.last()

@@ -212,3 +212,56 @@ fn bad_input_gets_clear_errors() {
         .unwrap();
     assert!(text(&output).contains("probability"), "{}", text(&output));
 }
+
+/// The virtual devices refuse fault settings that name nothing or cannot be served, before
+/// they start: motors that are not on the bus, a return delay beyond the register, a
+/// latency that would queue frames without bound, a bus name no client can open.
+#[test]
+fn virtual_devices_refuse_settings_they_cannot_serve() {
+    for (args, says) in [
+        (
+            &["leap", "--absent", "3,16"][..],
+            "--absent: motor 16 is not on the LEAP bus",
+        ),
+        (
+            &["leap", "--overload", "99"][..],
+            "--overload: motor 99 is not on the LEAP bus",
+        ),
+        (
+            &["leap", "--return-delay-us", "1000"][..],
+            "--return-delay-us must be 0..=508",
+        ),
+        (
+            &["allegro", "--delay-ms", "1e9"][..],
+            "--delay-ms must be 0..=10000 ms",
+        ),
+        (
+            &["allegro", "--bus", "a b"][..],
+            "--bus must be 1-15 printable",
+        ),
+        (
+            &["allegro", "--bus", ""][..],
+            "--bus must be 1-15 printable",
+        ),
+    ] {
+        let out = dexmulti().arg("virtual").args(args).output().unwrap();
+        let t = text(&out);
+        assert!(!out.status.success(), "{args:?}: {t}");
+        assert!(t.contains(says), "{args:?}: {t}");
+    }
+    let out = dexmulti()
+        .args([
+            "record",
+            "--duration-s",
+            "1e300",
+            "-o",
+            "/nonexistent/x.mcap",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        text(&out).contains("--duration-s must be in (0, 3600] s, got 1e300"),
+        "{}",
+        text(&out)
+    );
+}

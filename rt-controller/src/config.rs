@@ -374,7 +374,7 @@ impl RtCellConfig {
             && (MIN_TICK_RATE_HZ..=MAX_TICK_RATE_HZ).contains(&r.tick_rate_hz))
         {
             return Err(format!(
-                "[rt] tick_rate_hz must be {MIN_TICK_RATE_HZ}..={MAX_TICK_RATE_HZ} Hz, got {}",
+                "[rt] tick_rate_hz must be {MIN_TICK_RATE_HZ}..={MAX_TICK_RATE_HZ} Hz, got {:?}",
                 r.tick_rate_hz
             ));
         }

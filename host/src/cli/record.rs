@@ -139,14 +139,25 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
     }
 }
 
+/// Longest simulated demonstration (s).
+const MAX_SIM_DURATION_S: f64 = 3600.0;
+
 fn record_sim(args: &RecordArgs, cell: &CellConfig, cell_text: Option<&str>) -> anyhow::Result<()> {
     let hand = match args.hand {
         HandArg::Allegro => SimHand::Allegro,
         HandArg::Leap => SimHand::Leap,
     };
     let mut scenario = DemoScenario::grasp_grasp(args.seed, hand);
-    if !(args.duration_s.is_finite() && args.duration_s > 0.0) {
-        bail!("--duration-s must be positive, got {}", args.duration_s);
+    // An hour of frames is about 500 MB at the default rate: more is a typo that would
+    // fill the disk.
+    if !(args.duration_s.is_finite()
+        && args.duration_s > 0.0
+        && args.duration_s <= MAX_SIM_DURATION_S)
+    {
+        bail!(
+            "--duration-s must be in (0, {MAX_SIM_DURATION_S}] s, got {:?}",
+            args.duration_s
+        );
     }
     scenario.duration_s = args.duration_s;
     scenario.rate_hz = cell.recording.rate_hz;

@@ -140,7 +140,7 @@ pub fn run(args: &StreamArgs) -> anyhow::Result<()> {
     ] {
         anyhow::ensure!(
             v.is_finite() && (0.0..=max).contains(&v),
-            "--{name} must be a number of seconds in 0..={max}, got {v}"
+            "--{name} must be a number of seconds in 0..={max}, got {v:?}"
         );
     }
     for (name, v) in [
@@ -149,7 +149,7 @@ pub fn run(args: &StreamArgs) -> anyhow::Result<()> {
     ] {
         anyhow::ensure!(
             v.is_finite() && v > 0.0,
-            "--{name} must be a positive number, got {v}"
+            "--{name} must be a positive number, got {v:?}"
         );
     }
     let config = CellConfig::load(&args.config)?;

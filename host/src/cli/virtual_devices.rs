@@ -98,15 +98,31 @@ pub fn run(command: VirtualCommand) -> anyhow::Result<()> {
     }
 }
 
+/// Longest extra latency of the virtual Allegro's position sets (ms).
+const MAX_DELAY_MS: f64 = 10_000.0;
+
 fn serve_allegro(args: &VirtualAllegroArgs) -> anyhow::Result<()> {
     use hand_drivers::can::socketcand::SocketcandServer;
     use hand_drivers::can::virtual_bus::VirtualCanBus;
     use hand_drivers::virtual_allegro::{VirtualAllegroConfig, VirtualAllegroServer};
 
     let drop_rate = probability("drop-rate", args.drop_rate)?;
+    // Held frames queue up for the delay: bounded, so is the queue (and the deadline
+    // in nanoseconds cannot overflow).
     anyhow::ensure!(
-        args.delay_ms.is_finite() && args.delay_ms >= 0.0,
-        "--delay-ms must be a non-negative number"
+        args.delay_ms.is_finite() && (0.0..=MAX_DELAY_MS).contains(&args.delay_ms),
+        "--delay-ms must be 0..={MAX_DELAY_MS} ms, got {:?}",
+        args.delay_ms
+    );
+    // A socketcand client opens the bus with `< open NAME >`: a name it can send.
+    anyhow::ensure!(
+        (1..=15).contains(&args.bus.len())
+            && args
+                .bus
+                .bytes()
+                .all(|b| b.is_ascii_graphic() && b != b'<' && b != b'>'),
+        "--bus must be 1-15 printable ASCII characters without spaces or angle brackets (like can0), got {:?}",
+        args.bus
     );
     let serial: [u8; 8] = args
         .serial
@@ -168,6 +184,22 @@ fn serve_leap(args: &VirtualLeapArgs) -> anyhow::Result<()> {
     );
     let drop_rate = probability("drop-rate", args.drop_rate)?;
     let corrupt_rate = probability("corrupt-rate", args.corrupt_rate)?;
+    // The motors' Return Delay Time register holds 0-254 units of 2 us.
+    anyhow::ensure!(
+        args.return_delay_us <= 508,
+        "--return-delay-us must be 0..=508 us (the motors' register), got {}",
+        args.return_delay_us
+    );
+    let ids = hand_drivers::leap::driver::MOTOR_IDS;
+    for (flag, list) in [("absent", &args.absent), ("overload", &args.overload)] {
+        if let Some(id) = list.iter().find(|id| !ids.contains(id)) {
+            anyhow::bail!(
+                "--{flag}: motor {id} is not on the LEAP bus (IDs {}..={})",
+                ids[0],
+                ids[ids.len() - 1]
+            );
+        }
+    }
     let termination = Termination::install()?;
     let config = VirtualLeapConfig {
         baud_rate: args.baud,
