@@ -159,6 +159,37 @@ fn allegro_bad_input_gets_clear_errors() {
         .output()
         .unwrap();
     assert!(!out.status.success(), "{}", text(&out));
+    // Checked before the bus is opened (no hand at 127.0.0.1:1): joints outside their
+    // limits (the driver would clamp them and the move would wait out the rest), holds
+    // and monitor times that never end.
+    let mut far = vec!["0"; 16];
+    far[5] = "100";
+    for (args, says) in [
+        (
+            vec!["pose", "--joints", &far.join(",")],
+            "--joints value 100.0 for joint 5",
+        ),
+        (
+            vec!["pose", "home", "--hold-s", "1e300"],
+            "--hold-s must be 0..=3600 s",
+        ),
+        (
+            vec!["monitor", "--seconds", "nan"],
+            "--seconds must be a positive number",
+        ),
+        (
+            vec!["monitor", "--seconds=-1"],
+            "--seconds must be a positive number",
+        ),
+    ] {
+        let out = dexmulti()
+            .args(["hand", "allegro", "--socketcand", "127.0.0.1:1"])
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        assert!(text(&out).contains(says), "{args:?}: {}", text(&out));
+    }
     let out = dexmulti()
         .args(["virtual", "allegro", "--serial", "short"])
         .output()

@@ -115,7 +115,15 @@ pub fn run(args: &AllegroArgs) -> anyhow::Result<()> {
         AllegroAction::Monitor {
             seconds,
             rates_only,
-        } => monitor(open_bus(args)?, *seconds, *rates_only),
+        } => {
+            if let Some(s) = seconds {
+                anyhow::ensure!(
+                    s.is_finite() && *s > 0.0,
+                    "--seconds must be a positive number, got {s:?}"
+                );
+            }
+            monitor(open_bus(args)?, *seconds, *rates_only)
+        }
         AllegroAction::Pose {
             name,
             joints,
@@ -136,13 +144,19 @@ pub fn run(args: &AllegroArgs) -> anyhow::Result<()> {
                             values.len()
                         );
                     };
+                    super::joints_within_limits(
+                        &t,
+                        &hand_drivers::allegro::joints::LOWER_LIMITS_RAD,
+                        &hand_drivers::allegro::joints::UPPER_LIMITS_RAD,
+                        &hand_drivers::allegro::joints::JOINT_NAMES,
+                    )?;
                     t
                 }
                 _ => bail!("give a pose name ({}) or --joints", allegro_pose_names()),
             };
             anyhow::ensure!(
-                hold_s.is_finite() && *hold_s >= 0.0,
-                "--hold-s must be a non-negative number"
+                hold_s.is_finite() && (0.0..=3600.0).contains(hold_s),
+                "--hold-s must be 0..=3600 s, got {hold_s:?}"
             );
             pose(open_bus(args)?, config, &target, *hold_s)
         }
@@ -242,12 +256,24 @@ fn monitor(mut bus: AnyCanBus, seconds: Option<f64>, rates_only: bool) -> anyhow
     let start = Instant::now();
     let mut window_start = start;
     let mut counts: BTreeMap<u32, u64> = BTreeMap::new();
+    let done =
+        || termination.requested() || seconds.is_some_and(|s| start.elapsed().as_secs_f64() >= s);
     loop {
-        if termination.requested() || seconds.is_some_and(|s| start.elapsed().as_secs_f64() >= s) {
+        if done() {
             return Ok(());
         }
         bus.wait_for_frame(Duration::from_millis(20))?;
-        loop {
+        // A bus that never goes quiet must not keep the monitor past its time or Ctrl-C,
+        // nor hold back the rate table: look every so many frames, not only when idle.
+        for n in 0u64.. {
+            if n % 256 == 255 {
+                if done() {
+                    return Ok(());
+                }
+                if window_start.elapsed() >= Duration::from_secs(1) {
+                    break;
+                }
+            }
             let frame = match bus.receive() {
                 Ok(f) => f,
                 Err(nb::Error::WouldBlock) => break,

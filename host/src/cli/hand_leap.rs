@@ -103,9 +103,12 @@ pub fn run(args: &LeapArgs) -> anyhow::Result<()> {
                             values.len()
                         );
                     };
-                    if let Some(j) = target.iter().position(|v| !v.is_finite()) {
-                        bail!("--joints value for joint {j} is not a finite number");
-                    }
+                    super::joints_within_limits(
+                        &target,
+                        &hand_drivers::leap::joints::LOWER_LIMITS_RAD,
+                        &hand_drivers::leap::joints::UPPER_LIMITS_RAD,
+                        &JOINT_NAMES,
+                    )?;
                     target
                 }
                 _ => bail!("give a pose name ({}) or --joints", leap_pose_names()),

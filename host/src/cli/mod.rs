@@ -106,6 +106,29 @@ pub enum HandCommand {
     Allegro(hand_allegro::AllegroArgs),
 }
 
+/// Refuses `--joints` targets outside the hand's joint limits (rad): the drivers clamp
+/// them, so the hand would stop short of what was asked while the command waited out a
+/// move to the unclamped target.
+pub fn joints_within_limits(
+    target: &[f64; 16],
+    lower: &[f64; 16],
+    upper: &[f64; 16],
+    names: &[&str; 16],
+) -> anyhow::Result<()> {
+    for j in 0..16 {
+        let v = target[j];
+        if !(v.is_finite() && v >= lower[j] && v <= upper[j]) {
+            anyhow::bail!(
+                "--joints value {v:?} for joint {j} ({}) is outside its limits {:.4}..={:.4} rad",
+                names[j],
+                lower[j],
+                upper[j]
+            );
+        }
+    }
+    Ok(())
+}
+
 /// A progress bar on stderr (hidden when stderr is not a terminal).
 pub fn progress_bar(len: u64, message: &'static str) -> indicatif::ProgressBar {
     let style =
