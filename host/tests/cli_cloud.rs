@@ -349,3 +349,58 @@ fn a_closed_stdout_is_not_a_panic() {
     assert!(out.status.success(), "{:?}: {stderr}", out.status);
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+/// `cloud stats` says when a cloud has no finite point (its bounds are undefined, not
+/// 0), and prints clouds far beyond object scale in scientific notation; the kNN cell
+/// estimate behind it no longer overflows for such clouds (it refused them, blaming a
+/// grid cell size the user never set).
+#[test]
+fn stats_of_empty_and_huge_clouds() {
+    let d = tmpdir("stats");
+    for (name, pts) in [
+        ("nan", vec![[f64::NAN, 0.0, 0.0]; 4]),
+        ("empty", Vec::new()),
+    ] {
+        let f = d.join(format!("{name}.npy"));
+        write_cloud(&f, &pts).unwrap();
+        let out = run(&["cloud", "stats", p(&f)]);
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{name}");
+        assert!(text.contains("none (no finite point)"), "{name}: {text}");
+    }
+    let mut r = dexmulti::rng::Rng::seed_from_u64(3);
+    let huge: Vec<Point3> = (0..200)
+        .map(|_| std::array::from_fn(|_| (r.next_f64() - 0.5) * 2e140))
+        .collect();
+    let f = d.join("huge.npy");
+    write_cloud(&f, &huge).unwrap();
+    let out = run(&["cloud", "stats", p(&f)]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("e139") && !text.contains("000000000000"),
+        "{text}"
+    );
+    let sor = d.join("sor.npy");
+    let out = run(&[
+        "cloud",
+        "sor",
+        "--in",
+        p(&f),
+        "--out",
+        p(&sor),
+        "--neighbors",
+        "20",
+        "--std-ratio",
+        "2",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

@@ -251,17 +251,28 @@ pub fn run(cmd: CloudCommand) -> anyhow::Result<()> {
             let s = CloudStats::compute(&pts).context("stats")?;
             crate::outln!("file: {}", file.display());
             crate::outln!("points: {} ({} non-finite)", s.points, s.non_finite);
-            crate::outln!("min (m): {:.6} {:.6} {:.6}", s.min[0], s.min[1], s.min[2]);
-            crate::outln!("max (m): {:.6} {:.6} {:.6}", s.max[0], s.max[1], s.max[2]);
-            crate::outln!(
-                "centroid (m): {:.6} {:.6} {:.6}",
-                s.centroid[0],
-                s.centroid[1],
-                s.centroid[2]
-            );
-            crate::outln!("median point spacing (m): {:.6}", s.median_spacing_m);
+            if s.points == s.non_finite {
+                // No finite point: bounds and centroid are undefined, not 0.
+                crate::outln!("min, max, centroid (m): none (no finite point)");
+            } else {
+                let xyz = |p: [f64; 3]| p.map(metres).join(" ");
+                crate::outln!("min (m): {}", xyz(s.min));
+                crate::outln!("max (m): {}", xyz(s.max));
+                crate::outln!("centroid (m): {}", xyz(s.centroid));
+                crate::outln!("median point spacing (m): {}", metres(s.median_spacing_m));
+            }
             Ok(())
         }
+    }
+}
+
+/// A length in metres for `cloud stats`: six decimals (micrometres) at object scales,
+/// scientific notation where that would print dozens of digits or nothing but zeros.
+fn metres(v: f64) -> String {
+    if v != 0.0 && !(1e-6..1e6).contains(&v.abs()) {
+        format!("{v:.6e}")
+    } else {
+        format!("{v:.6}")
     }
 }
 

@@ -95,8 +95,10 @@ pub(crate) fn knn_cell_size(points: &[Point3], k: usize, probe: &mut Grid) -> f6
     let Ok((lo, hi)) = super::bounds::bounds(points) else {
         return 1.0;
     };
-    let vol: f64 = (0..3).map(|a| (hi[a] - lo[a]).max(1e-9)).product();
-    let h0 = (0.5 * (vol / n.max(1) as f64).cbrt()).max(1e-9);
+    // The cube root of the volume per point, taken axis by axis: the volume itself
+    // overflows for clouds beyond about 1e102 m (coordinates are accepted up to 1e150).
+    let side: f64 = (0..3).map(|a| (hi[a] - lo[a]).max(1e-9).cbrt()).product();
+    let h0 = (0.5 * side / (n.max(1) as f64).cbrt()).max(1e-9);
     if n < 64 {
         return h0;
     }
