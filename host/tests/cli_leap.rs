@@ -147,6 +147,14 @@ fn faults_on_the_command_line_reach_the_driver() {
     let all = text(&pose);
     assert!(!pose.status.success());
     assert!(all.contains("LEAP motors not answering: 2, 13"), "{all}");
+    // `state` names them too (its combined read only times out as a whole).
+    let state = dexmulti()
+        .args(["hand", "leap", "--port", &port, "state"])
+        .output()
+        .unwrap();
+    let all = text(&state);
+    assert!(!state.status.success());
+    assert!(all.contains("LEAP motors not answering: 2, 13"), "{all}");
     leap.terminate();
 }
 

@@ -86,7 +86,18 @@ pub fn run(args: &LeapArgs) -> anyhow::Result<()> {
         LeapAction::Scan => scan(args, config),
         LeapAction::State => {
             let mut driver = open(args, config)?;
-            let state = driver.read_state().context("reading the LEAP state")?;
+            let state = match driver.read_state() {
+                Ok(state) => state,
+                // One missing motor breaks the combined reply, which then times out as
+                // a whole: ping each to name the ones that are not there.
+                Err(e) if e.is_transient() => {
+                    driver
+                        .diagnose()
+                        .context("reading the LEAP state (the combined reply timed out)")?;
+                    return Err(e).context("reading the LEAP state (every motor answers a ping)");
+                }
+                Err(e) => return Err(e).context("reading the LEAP state"),
+            };
             print_state(&state, None);
             Ok(())
         }
