@@ -159,7 +159,7 @@ fn server_messages() {
 fn error_text_cannot_break_framing() {
     let mut s = String::new();
     write_error(&mut s, "bad <token> \u{7}");
-    assert_eq!(s, "< error bad ?token? ? >");
+    assert_eq!(s, "< error bad [token] ? >");
 }
 
 #[test]

@@ -63,7 +63,7 @@ pub enum WireError {
     #[error("bad frame data {0:?} (up to 8 bytes as unspaced hex pairs)")]
     BadData(String),
     /// No closing `>` within [`MAX_MESSAGE_LEN`] bytes.
-    #[error("message longer than {MAX_MESSAGE_LEN} bytes without a closing '>'")]
+    #[error("message longer than {MAX_MESSAGE_LEN} bytes without a closing angle bracket")]
     TooLong,
     /// Bytes other than printable ASCII and whitespace.
     #[error("message is not ASCII text")]
@@ -339,11 +339,13 @@ pub fn write_send<F: Frame>(out: &mut String, frame: &F) {
     out.push_str(" >");
 }
 
-/// Append `< error TEXT >`, with `<` and `>` in `text` replaced so framing survives.
+/// Append `< error TEXT >`, with `<` and `>` in `text` written as `[` and `]` so that
+/// framing survives (messages meant for the wire avoid them).
 pub fn write_error(out: &mut String, text: &str) {
     out.push_str("< error ");
     out.extend(text.chars().map(|c| match c {
-        '<' | '>' => '?',
+        '<' => '[',
+        '>' => ']',
         c if c.is_ascii_graphic() || c == ' ' => c,
         _ => '?',
     }));
