@@ -351,6 +351,26 @@ fn fuzz_regression_chunk_with_an_oversized_inner_record() {
     );
 }
 
+/// A recording cut inside a record says so, whether its reader ran out of bytes or met
+/// a length beyond the file's end (which `mcap` calls a record over the length limit).
+#[test]
+fn a_cut_recording_says_where_it_ends() {
+    let bytes = write(&frames(2));
+    for cut in [20, 60, 100, 500, bytes.len() / 2] {
+        let rec = parse_recording(&bytes[..cut]).unwrap();
+        match &rec.integrity {
+            Integrity::Truncated { reason, offset } => {
+                assert!(
+                    reason.contains("the file ends inside a record"),
+                    "cut {cut}: {reason}"
+                );
+                assert!(*offset <= cut as u64, "cut {cut}: offset {offset}");
+            }
+            other => panic!("cut {cut}: {other:?}"),
+        }
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
     #[test]

@@ -305,6 +305,12 @@ pub fn parse_recording(bytes: &[u8]) -> Result<Recording, RecordingError> {
             Err(e) => {
                 let reason = match e {
                     mcap::McapError::UnexpectedEof => "the file ends inside a record".to_string(),
+                    // The length limit is the file's size: a record announcing more than
+                    // is left was cut off (or its length field is damaged).
+                    mcap::McapError::RecordTooLarge { opcode, len } => format!(
+                        "the file ends inside a record (opcode {opcode:#04x} announces {len} bytes, {} are left)",
+                        bytes.len().saturating_sub(fed)
+                    ),
                     other => other.to_string(),
                 };
                 integrity = Some(Integrity::Truncated {

@@ -265,7 +265,9 @@ impl Session {
                 self.reply("< error could not open bus >")?;
                 return Ok(false);
             }
-            (_, None) => self.reply_error("no bus is open: send an open message (open NAME) first")?,
+            (_, None) => {
+                self.reply_error("no bus is open: send an open message (open NAME) first")?
+            }
             (Command::RawMode, Some(_)) => self.enter_raw_mode()?,
             (Command::Send(frame), Some(sender)) => {
                 if let Err(e) = sender.transmit(&frame) {
