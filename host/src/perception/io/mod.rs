@@ -192,6 +192,29 @@ impl Scalar {
         }
     }
 
+    /// The value of ASCII token `tok` for a property or field of this type: floats as
+    /// [`parse_f64`]; integers must be integers that fit the type (`300` is no `uchar`).
+    pub(crate) fn parse_ascii(self, format: &'static str, tok: &str) -> Result<f64, CloudIoError> {
+        let (lo, hi, name) = match self {
+            Self::F32 | Self::F64 => return parse_f64(format, tok),
+            Self::I8 => (i128::from(i8::MIN), i128::from(i8::MAX), "int8"),
+            Self::U8 => (0, i128::from(u8::MAX), "uint8"),
+            Self::I16 => (i128::from(i16::MIN), i128::from(i16::MAX), "int16"),
+            Self::U16 => (0, i128::from(u16::MAX), "uint16"),
+            Self::I32 => (i128::from(i32::MIN), i128::from(i32::MAX), "int32"),
+            Self::U32 => (0, i128::from(u32::MAX), "uint32"),
+            Self::I64 => (i128::from(i64::MIN), i128::from(i64::MAX), "int64"),
+            Self::U64 => (0, i128::from(u64::MAX), "uint64"),
+        };
+        match tok.parse::<i128>() {
+            Ok(v) if (lo..=hi).contains(&v) => Ok(v as f64),
+            _ => Err(CloudIoError::Malformed {
+                format,
+                reason: format!("{tok:?} is not a {name} value ({lo}..={hi})"),
+            }),
+        }
+    }
+
     /// The value stored in `b` (exactly `size()` bytes) as `f64`.
     pub(crate) fn read(self, b: &[u8], big_endian: bool) -> f64 {
         let mut w = [0u8; 8];

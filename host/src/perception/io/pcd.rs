@@ -3,7 +3,7 @@
 //! Reads the `x`, `y`, `z` fields (types F, I, U of any size; COUNT 1) and skips all other
 //! fields. `DATA binary_compressed` is reported as unsupported. Writes `F 8` coordinates.
 
-use super::{CloudIoError, Scalar, next_line, parse_f64, push_ascii_xyz, push_le_xyz};
+use super::{CloudIoError, Scalar, next_line, push_ascii_xyz, push_le_xyz};
 use crate::perception::Point3;
 
 const F: &str = "pcd";
@@ -183,9 +183,9 @@ pub fn parse(bytes: &[u8]) -> Result<Vec<Point3>, CloudIoError> {
                     )));
                 }
                 points.push([
-                    parse_f64(F, tok[value_at[0]])?,
-                    parse_f64(F, tok[value_at[1]])?,
-                    parse_f64(F, tok[value_at[2]])?,
+                    kinds[0].parse_ascii(F, tok[value_at[0]])?,
+                    kinds[1].parse_ascii(F, tok[value_at[1]])?,
+                    kinds[2].parse_ascii(F, tok[value_at[2]])?,
                 ]);
             }
             Ok(points)

@@ -4,7 +4,7 @@
 //! and ignores every other property (normals, colours) and element (faces). Elements before
 //! `vertex` are parsed through, list properties included. Writes `double` coordinates.
 
-use super::{CloudIoError, Scalar, next_line, parse_f64, push_ascii_xyz, push_le_xyz};
+use super::{CloudIoError, Scalar, next_line, push_ascii_xyz, push_le_xyz};
 use crate::perception::Point3;
 
 const F: &str = "ply";
@@ -151,7 +151,7 @@ impl Reader<'_> {
                 self.pos = i;
                 let tok = std::str::from_utf8(&b[start..i])
                     .map_err(|_| malformed("ASCII body is not text"))?;
-                parse_f64(F, tok)
+                ty.parse_ascii(F, tok)
             }
             Body::Binary { big_endian } => {
                 let end = self.pos + ty.size();
@@ -300,6 +300,28 @@ property double x\nproperty list uchar float extra\nend_header\n1 2 3 2 0.5 0.5\
         assert!(matches!(parse(huge), Err(CloudIoError::Truncated { .. })));
         let bad_type = b"ply\nformat ascii 1.0\nelement vertex 1\nproperty quad x\nend_header\n";
         assert!(parse(bad_type).is_err());
+        // ASCII values of integer properties must be integers of the property's range.
+        let ints = |body: &str| {
+            format!(
+                "ply\nformat ascii 1.0\nelement vertex 1\nproperty uchar x\nproperty char y\nproperty ushort z\nproperty uchar red\nend_header\n{body}\n"
+            )
+        };
+        assert_eq!(
+            parse(ints("255 -128 65535 7").as_bytes()).unwrap(),
+            vec![[255.0, -128.0, 65535.0]]
+        );
+        for (body, says) in [
+            ("300 0 0 0", "\"300\" is not a uint8 value (0..=255)"),
+            ("0 -129 0 0", "\"-129\" is not a int8 value"),
+            ("0 0 2.7 0", "\"2.7\" is not a uint16 value"),
+            ("0 0 0 -5", "\"-5\" is not a uint8 value"),
+        ] {
+            let e = parse(ints(body).as_bytes()).unwrap_err();
+            assert!(
+                matches!(e, CloudIoError::Malformed { .. }) && e.to_string().contains(says),
+                "{body}: {e}"
+            );
+        }
     }
 
     proptest! {
