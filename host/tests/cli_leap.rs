@@ -267,6 +267,24 @@ fn virtual_devices_refuse_settings_they_cannot_serve() {
         ])
         .output()
         .unwrap();
+    let twice = dexmulti()
+        .args([
+            "record",
+            "--source",
+            "dexcap",
+            "--dir",
+            "/nonexistent",
+            "--objects",
+            "box,box",
+        ])
+        .args(["-o", "/nonexistent/x.mcap"])
+        .output()
+        .unwrap();
+    assert!(
+        text(&twice).contains("--objects lists \"box\" twice"),
+        "{}",
+        text(&twice)
+    );
     assert!(
         text(&out).contains("--duration-s must be in (0, 3600] s, got 1e300"),
         "{}",

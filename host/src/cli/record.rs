@@ -98,6 +98,14 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<()> {
             args.output.display()
         );
     }
+    if let Some((i, label)) = args
+        .objects
+        .iter()
+        .enumerate()
+        .find(|(i, l)| args.objects[..*i].contains(l))
+    {
+        bail!("--objects lists {label:?} twice (at {i}); each object needs its own label");
+    }
     let (cell, cell_text) = match &args.config {
         Some(p) => {
             let text = std::fs::read_to_string(p)
