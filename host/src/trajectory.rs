@@ -28,11 +28,11 @@ pub struct Trajectory {
     points: Vec<Waypoint>,
 }
 
-/// A trajectory file could not be used.
 /// Latest time a trajectory row may have (s): a day. Times are streamed as nanosecond
 /// offsets, and a row beyond this is a unit mistake, not a trajectory.
 pub const MAX_TIME_S: f64 = 86_400.0;
 
+/// A trajectory file could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum TrajectoryError {
     /// Unreadable.

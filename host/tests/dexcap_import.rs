@@ -219,6 +219,11 @@ fn malformed_files_are_refused_and_named() {
     let got = bad_file(&src, &d, "frame_1");
     assert!(got.contains("frame number 1 is also"), "{got}");
     std::fs::remove_dir_all(src.join("frame_01")).unwrap();
+    // A stray frame number far beyond the others (an hour and more at 10 Hz).
+    write_frame(&src, 36_001);
+    let got = bad_file(&src, &d, "frame_36001");
+    assert!(got.contains("beyond 3600 s"), "{got}");
+    std::fs::remove_dir_all(src.join("frame_36001")).unwrap();
     let empty = d.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
     let err = import(&empty, &d.join("out.mcap"), &header(), None).unwrap_err();

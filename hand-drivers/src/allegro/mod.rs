@@ -7,7 +7,8 @@
 //! * [`config`]: gains, limits, watchdog and safe action, with the official defaults;
 //! * [`pd`]: the velocity-saturated PD law the PC runs at the stream rate;
 //! * [`assembler`]: four finger frames → one joint set;
-//! * [`driver`]: session start/stop, the control loop, the watchdog.
+//! * [`driver`]: session start/stop, the control loop, the watchdog;
+//! * [`error`]: the driver's typed failures; [`report`]: its state, faults and counters.
 //!
 //! Frames: joint index = 4 × finger + joint, fingers in CAN order index, middle, ring,
 //! thumb. Angles in rad, commands in PWM duty counts (±1200 full scale).

@@ -6,7 +6,8 @@
 //!   and the URDF joint limits.
 //! * [`config`]: bring-up and cycle parameters with the LEAP API's defaults.
 //! * [`driver`]: bring-up, the control cycle (sync write goals, one fast sync read of
-//!   current + velocity + position), fault reporting and motor recovery.
+//!   current + velocity + position), fault reporting and motor recovery;
+//! * [`error`]: the driver's typed failures; [`report`]: what it measures and counts.
 //!
 //! # Frames and units
 //!

@@ -146,8 +146,8 @@ pub fn run(args: &AllegroArgs) -> anyhow::Result<()> {
                     };
                     super::joints_within_limits(
                         &t,
-                        &hand_drivers::allegro::joints::LOWER_LIMITS_RAD,
-                        &hand_drivers::allegro::joints::UPPER_LIMITS_RAD,
+                        &config.lower_limits_rad,
+                        &config.upper_limits_rad,
                         &hand_drivers::allegro::joints::JOINT_NAMES,
                     )?;
                     t
@@ -256,8 +256,12 @@ fn monitor(mut bus: AnyCanBus, seconds: Option<f64>, rates_only: bool) -> anyhow
     let start = Instant::now();
     let mut window_start = start;
     let mut counts: BTreeMap<u32, u64> = BTreeMap::new();
-    let done =
-        || termination.requested() || seconds.is_some_and(|s| start.elapsed().as_secs_f64() >= s);
+    // Its output is all a monitor makes: a closed stdout (`monitor | head`) ends it too.
+    let done = || {
+        termination.requested()
+            || super::stdout::gone()
+            || seconds.is_some_and(|s| start.elapsed().as_secs_f64() >= s)
+    };
     loop {
         if done() {
             return Ok(());

@@ -93,7 +93,7 @@ pub fn run(args: &LeapArgs) -> anyhow::Result<()> {
                 Err(e) if e.is_transient() => {
                     driver
                         .diagnose()
-                        .context("reading the LEAP state (the combined reply timed out)")?;
+                        .context("reading the LEAP state (the combined reply failed)")?;
                     return Err(e).context("reading the LEAP state (every motor answers a ping)");
                 }
                 Err(e) => return Err(e).context("reading the LEAP state"),
@@ -116,8 +116,8 @@ pub fn run(args: &LeapArgs) -> anyhow::Result<()> {
                     };
                     super::joints_within_limits(
                         &target,
-                        &hand_drivers::leap::joints::LOWER_LIMITS_RAD,
-                        &hand_drivers::leap::joints::UPPER_LIMITS_RAD,
+                        &config.lower_limits_rad,
+                        &config.upper_limits_rad,
                         &JOINT_NAMES,
                     )?;
                     target

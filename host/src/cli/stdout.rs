@@ -33,3 +33,9 @@ pub fn write(args: fmt::Arguments<'_>, newline: bool) {
         }
     }
 }
+
+/// Whether stdout has gone away: a command whose only product is its output (a
+/// monitor) stops then.
+pub fn gone() -> bool {
+    STDOUT_GONE.load(Ordering::Relaxed)
+}

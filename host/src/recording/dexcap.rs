@@ -14,9 +14,10 @@
 //!
 //! Values are checked for being plausible, not only finite: TCP positions within
 //! [`MAX_POSITION_M`] of the base, joint angles within [`MAX_JOINT_RAD`], object clouds
-//! non-empty with finite points. The recording is written to a temporary file beside
-//! `output` and renamed over it once every frame is in: a failed import leaves `output`
-//! as it was (no partial recording that looks complete).
+//! non-empty with finite points, frame numbers within [`MAX_DURATION_S`] of the first.
+//! The recording is written to a temporary file beside `output`, synced and renamed over
+//! it once every frame is in: a failed import leaves `output` as it was (no partial
+//! recording that looks complete).
 //!
 //! DexCap's own `pose*.txt` are tracker poses and its `*_hand_joint.txt` are glove key
 //! points: retarget them to robot TCP poses and hand joints first (as DexCap's STEP2
@@ -35,6 +36,9 @@ use rt_controller::math::quat_normalize;
 /// Largest distance of an imported TCP position from the robot base, per axis (m): an
 /// xArm 7 reaches 0.7 m; anything beyond this is a unit or frame mistake.
 pub const MAX_POSITION_M: f64 = 10.0;
+/// Longest imported demonstration (s): frame numbers beyond this after the first are
+/// refused.
+pub const MAX_DURATION_S: f64 = 3600.0;
 /// Largest magnitude of an imported joint angle (rad): two turns either way.
 pub const MAX_JOINT_RAD: f64 = 4.0 * std::f64::consts::PI;
 
@@ -346,14 +350,26 @@ pub fn import(
             position: i,
         });
     }
+    // Beside the output (a rename within one file system), named by this process so that
+    // two imports never share it.
     let mut partial = output.as_os_str().to_owned();
-    partial.push(".partial");
+    partial.push(format!(".{}.partial", std::process::id()));
     let partial = PathBuf::from(partial);
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| ImportError::Io { path, source }
+    };
     let written = write_frames(&frames, &partial, &task, header, cell_config).and_then(|s| {
-        std::fs::rename(&partial, output).map_err(|source| ImportError::Io {
-            path: output.to_path_buf(),
-            source,
-        })?;
+        // On disk before it replaces anything: a crash after the rename must not leave a
+        // torn file where a good recording was.
+        std::fs::File::open(&partial)
+            .and_then(|f| f.sync_all())
+            .map_err(io(&partial))?;
+        std::fs::rename(&partial, output).map_err(io(output))?;
+        let dir = output.parent().filter(|d| !d.as_os_str().is_empty());
+        std::fs::File::open(dir.unwrap_or(Path::new(".")))
+            .and_then(|d| d.sync_all())
+            .map_err(io(output))?;
         Ok(s)
     });
     if written.is_err() {
@@ -372,6 +388,20 @@ fn write_frames(
     cell_config: Option<&str>,
 ) -> Result<ImportSummary, ImportError> {
     let first = frames.first().map_or(0, |(k, _)| *k);
+    // Frame numbers are periods: a stray folder far beyond the others is a hole of days.
+    if let Some((k, dir)) = frames
+        .iter()
+        .find(|(k, _)| (k - first) as f64 / header.rate_hz > MAX_DURATION_S)
+    {
+        return Err(ImportError::BadFile {
+            path: dir.clone(),
+            reason: format!(
+                "frame {k} is {:.0} s after frame {first} at {} Hz, beyond {MAX_DURATION_S} s",
+                (k - first) as f64 / header.rate_hz,
+                header.rate_hz
+            ),
+        });
+    }
     let mut writer = RecordingWriter::create(path, task, cell_config, &[])?;
     let mut summary = ImportSummary::default();
     for (k, dir) in frames {

@@ -122,9 +122,13 @@ impl<T: Copy, const N: usize> Ring<T, N> {
     /// Whether the counters hold a fill above the capacity, which no correct producer
     /// and consumer produce (the shared memory was written by something else). Such a
     /// ring is never read from or written to.
+    ///
+    /// Only for the producer or the consumer: one of the two counters is then its own,
+    /// and the answer is exact. A third party reads two counters that both move, and may
+    /// see a fill above `N` (or below 0) that never was.
     pub fn is_corrupt(&self) -> bool {
-        let head = self.head.0.load(Ordering::Acquire);
         let tail = self.tail.0.load(Ordering::Acquire);
+        let head = self.head.0.load(Ordering::Acquire);
         head.wrapping_sub(tail) > N as u64
     }
 

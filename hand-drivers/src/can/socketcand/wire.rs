@@ -19,7 +19,7 @@ pub const MAX_MESSAGE_LEN: usize = 256;
 #[non_exhaustive]
 pub enum WireError {
     /// Not of the form `< ... >`.
-    #[error("not a socketcand message (expected '< ... >'): {0:?}")]
+    #[error("not a socketcand message (expected one in angle brackets): {0:?}")]
     NotAMessage(String),
     /// `< >`.
     #[error("empty message")]

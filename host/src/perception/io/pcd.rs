@@ -313,7 +313,7 @@ POINTS 2\nDATA ascii\n0.5 1 2 4.2108e+06\nnan nan nan 0\n";
             );
         }
         // A huge COUNT before z, without wrapping: ASCII lines are too short for it.
-        let long = b"FIELDS pad x y z\nSIZE 4 4 4 4\nTYPE U F F F\nCOUNT 9223372036854775807 1 1 1\nPOINTS 1\nDATA ascii\n1 2 3 4\n";
+        let long = b"FIELDS pad x y z\nSIZE 1 4 4 4\nTYPE U F F F\nCOUNT 9223372036854775807 1 1 1\nPOINTS 1\nDATA ascii\n1 2 3 4\n";
         assert!(matches!(parse(long), Err(CloudIoError::Malformed { .. })));
         let junk_line = b"FIELDS x y z\nBOGUS 1\nDATA ascii\n";
         assert!(matches!(

@@ -133,7 +133,10 @@ struct Reader<'a> {
 }
 
 impl Reader<'_> {
-    fn value(&mut self, ty: Scalar) -> Result<f64, CloudIoError> {
+    /// The next value, of type `ty`. In ASCII bodies a value that is `read` (x, y, z, a
+    /// list's length) must fit its type; a skipped one need only be a number, as some
+    /// writers print integer colours as `255.0`.
+    fn value(&mut self, ty: Scalar, read: bool) -> Result<f64, CloudIoError> {
         match self.body {
             Body::Ascii => {
                 let b = self.bytes;
@@ -151,7 +154,11 @@ impl Reader<'_> {
                 self.pos = i;
                 let tok = std::str::from_utf8(&b[start..i])
                     .map_err(|_| malformed("ASCII body is not text"))?;
-                ty.parse_ascii(F, tok)
+                if read {
+                    ty.parse_ascii(F, tok)
+                } else {
+                    super::parse_f64(F, tok)
+                }
             }
             Body::Binary { big_endian } => {
                 let end = self.pos + ty.size();
@@ -165,16 +172,16 @@ impl Reader<'_> {
         }
     }
 
-    fn property(&mut self, p: &Property) -> Result<f64, CloudIoError> {
+    fn property(&mut self, p: &Property, read: bool) -> Result<f64, CloudIoError> {
         match p {
-            Property::Scalar(t) => self.value(*t),
+            Property::Scalar(t) => self.value(*t, read),
             Property::List { count, item } => {
-                let n = self.value(*count)?;
+                let n = self.value(*count, true)?;
                 if !(n >= 0.0 && n.fract() == 0.0 && n <= 1e9) {
                     return Err(malformed(format!("bad list length {n}")));
                 }
                 for _ in 0..n as usize {
-                    self.value(*item)?;
+                    self.value(*item, false)?;
                 }
                 Ok(f64::NAN)
             }
@@ -194,7 +201,7 @@ pub fn parse(bytes: &[u8]) -> Result<Vec<Point3>, CloudIoError> {
         if el.name != "vertex" {
             for _ in 0..el.count {
                 for (_, p) in &el.props {
-                    r.property(p)?;
+                    r.property(p, false)?;
                 }
             }
             continue;
@@ -217,8 +224,8 @@ pub fn parse(bytes: &[u8]) -> Result<Vec<Point3>, CloudIoError> {
         let mut points = Vec::with_capacity(el.count);
         let mut row = vec![0.0; el.props.len()];
         for _ in 0..el.count {
-            for (slot, (_, p)) in row.iter_mut().zip(&el.props) {
-                *slot = r.property(p)?;
+            for (i, (slot, (_, p))) in row.iter_mut().zip(&el.props).enumerate() {
+                *slot = r.property(p, ix.contains(&i))?;
             }
             points.push([row[ix[0]], row[ix[1]], row[ix[2]]]);
         }
@@ -310,11 +317,15 @@ property double x\nproperty list uchar float extra\nend_header\n1 2 3 2 0.5 0.5\
             parse(ints("255 -128 65535 7").as_bytes()).unwrap(),
             vec![[255.0, -128.0, 65535.0]]
         );
+        // A property that is skipped need only be a number (colours written as 255.0).
+        assert_eq!(
+            parse(ints("1 2 3 255.0").as_bytes()).unwrap(),
+            vec![[1.0, 2.0, 3.0]]
+        );
         for (body, says) in [
             ("300 0 0 0", "\"300\" is not a uint8 value (0..=255)"),
             ("0 -129 0 0", "\"-129\" is not a int8 value"),
             ("0 0 2.7 0", "\"2.7\" is not a uint16 value"),
-            ("0 0 0 -5", "\"-5\" is not a uint8 value"),
         ] {
             let e = parse(ints(body).as_bytes()).unwrap_err();
             assert!(
