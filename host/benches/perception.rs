@@ -201,8 +201,9 @@ fn reference(data: &Path, out_dir: &Path) -> Reference {
     }
 }
 
-/// Our pipeline's median over its minimum above which the printout says that the run met
-/// a slow spell of the machine (docs/perception.md, round 21).
+/// Our pipeline's median over its minimum above which the printout says that our runs were
+/// slowed: by other load in a slow spell (docs/perception.md, round 21), or by a CPU whose
+/// clock moves between runs (round 22).
 const SPELL_SPREAD: f64 = 1.15;
 
 /// One row: our median and minimum, the reference's median, the ratio of the medians and,
@@ -677,14 +678,15 @@ fn main() -> Result<()> {
                 r(&format!("open3d.pipeline_{o}")).map_or("-".into(), |a| format!("{a:.3}"))
             );
             // How far each side's median sits above its minimum: for ours 1.03-1.15 in the
-            // runs of round 21 that met 40x, 1.37-1.63 in the three that did not.
+            // runs of round 21 that met 40x, 1.37-1.63 in the three that did not; 1.12-1.47
+            // on round 22's machine, whose clock moved between runs by up to 1.3x.
             let (ours_med, ours_min) = row(0);
             let spread = ours_med / ours_min;
             println!(
                 "    median / minimum: ours {spread:.2}, Open3D's {:.2}{}",
                 med / min,
                 if spread > SPELL_SPREAD {
-                    "; our runs were slowed by other load (a slow spell)"
+                    "; our runs were slowed (other load, or the CPU clock moving between runs)"
                 } else {
                     ""
                 }
