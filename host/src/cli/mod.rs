@@ -19,6 +19,7 @@ macro_rules! out {
     };
 }
 
+pub mod calibrate;
 pub mod cloud;
 pub mod demo;
 pub mod demo_leap;
@@ -89,6 +90,13 @@ pub enum Command {
     },
     /// The demonstration (and yaws) of a library that best matches observed object clouds.
     Retrieve(retrieve::RetrieveArgs),
+    /// Camera calibration of the cell: hand-eye (A·X = X·B) or point pairs, written into
+    /// the camera sidecar's extrinsics file.
+    Calibrate {
+        /// Which calibration.
+        #[command(subcommand)]
+        cmd: calibrate::CalibrateCommand,
+    },
     /// Talk to a hand (real or virtual).
     Hand {
         /// Which hand.
@@ -187,6 +195,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Inspect(args) => inspect::run(&args),
         Command::Library { cmd } => library::run(cmd),
         Command::Retrieve(args) => retrieve::run(&args),
+        Command::Calibrate { cmd } => calibrate::run(&cmd),
         Command::Hand {
             hand: HandCommand::Leap(args),
         } => hand_leap::run(&args),
