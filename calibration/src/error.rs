@@ -24,6 +24,24 @@ pub enum CalibrationError {
         /// How many there were.
         got: usize,
     },
+    /// More samples than the solver takes.
+    #[error("{what}: at most {limit}, got {got}")]
+    TooMany {
+        /// What was counted.
+        what: &'static str,
+        /// The most the solver takes.
+        limit: usize,
+        /// How many there were.
+        got: usize,
+    },
+    /// A camera serial the extrinsics file cannot hold.
+    #[error("camera serial {serial:?}: {reason}")]
+    BadSerial {
+        /// The serial as given.
+        serial: String,
+        /// Why it was refused.
+        reason: String,
+    },
     /// Samples that do not determine the answer (points on a line, rotations about one
     /// axis only, ...).
     #[error("degenerate samples: {0}")]

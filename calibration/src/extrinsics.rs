@@ -6,8 +6,11 @@
 //! { "233722071234": [[r00, r01, r02, tx], [r10, r11, r12, ty], [r20, r21, r22, tz], [0, 0, 0, 1]] }
 //! ```
 //!
-//! A calibration updates one camera and keeps the others' matrices as they were, bit for
-//! bit (they are checked, not re-derived). The file is replaced whole, by
+//! A calibration updates one camera and keeps the other cameras' numbers as they were,
+//! bit for bit (they are checked, not re-derived); the file itself is rewritten, keys
+//! sorted and pretty-printed. Every entry must be a camera's matrix (no comment keys),
+//! orthonormal within 1e-6 as the host requires: a file with one bad entry is refused
+//! whole and left as it is. The file is replaced whole, by
 //! a rename of a synced temporary file beside it: a crash leaves the old file or the new
 //! one, never half of one. Numbers are written so that they read back bit for bit.
 
@@ -35,12 +38,16 @@ fn file_error(path: &Path, reason: String) -> CalibrationError {
     }
 }
 
-/// Checks a camera serial: 1 to [`MAX_SERIAL_LEN`] printable characters.
+/// Checks a camera serial: 1 to [`MAX_SERIAL_LEN`] printable characters, no space at
+/// either end (the sidecar looks serials up exactly as the camera reports them).
 pub fn check_serial(serial: &str) -> Result<(), CalibrationError> {
-    if serial.is_empty() || serial.len() > MAX_SERIAL_LEN || serial.chars().any(char::is_control) {
-        return Err(CalibrationError::BadPose {
-            what: format!("camera serial {serial:?}"),
-            reason: format!("must be 1 to {MAX_SERIAL_LEN} printable characters"),
+    let printable = !serial.chars().any(char::is_control);
+    if serial.is_empty() || serial.len() > MAX_SERIAL_LEN || !printable || serial.trim() != serial {
+        return Err(CalibrationError::BadSerial {
+            serial: serial.to_owned(),
+            reason: format!(
+                "must be 1 to {MAX_SERIAL_LEN} printable characters without spaces at the ends"
+            ),
         });
     }
     Ok(())
@@ -85,15 +92,18 @@ pub fn read_extrinsics(path: &Path) -> Result<BTreeMap<String, Rows>, Calibratio
 }
 
 /// The text of an extrinsics file holding `cameras`.
-pub fn format_extrinsics(cameras: &BTreeMap<String, Rows>) -> String {
-    // Plain numbers and strings: serialising them cannot fail.
-    let mut text = serde_json::to_string_pretty(cameras).unwrap_or_default();
+pub fn format_extrinsics(cameras: &BTreeMap<String, Rows>) -> Result<String, serde_json::Error> {
+    let mut text = serde_json::to_string_pretty(cameras)?;
     text.push('\n');
-    text
+    Ok(text)
 }
 
 /// Sets camera `serial`'s camera-to-base transform in the file at `path` (created when it
 /// does not exist; every other camera kept). Returns the cameras the file now holds.
+///
+/// A symbolic link is followed, so that the file it points to is updated and the link
+/// stays valid. Writers take turns through an advisory lock on `<file>.lock` beside it:
+/// two calibrations of different cameras at once must not undo each other.
 pub fn update_extrinsics(
     path: &Path,
     serial: &str,
@@ -101,36 +111,74 @@ pub fn update_extrinsics(
 ) -> Result<BTreeMap<String, Rows>, CalibrationError> {
     check_serial(serial)?;
     crate::pose::check_finite(&format!("camera {serial:?}"), camera_in_base)?;
-    let mut cameras = match std::fs::read_to_string(path) {
-        Ok(text) => parse_extrinsics(&text, path)?,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => BTreeMap::new(),
+    let target = match std::fs::canonicalize(path) {
+        Ok(p) => p,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => path.to_path_buf(),
+        Err(e) => return Err(io(path)(e)),
+    };
+    let _lock = lock_beside(&target)?;
+    let (mut cameras, permissions) = match std::fs::read_to_string(&target) {
+        Ok(text) => {
+            let perms = std::fs::metadata(&target)
+                .map_err(io(&target))?
+                .permissions();
+            (parse_extrinsics(&text, path)?, Some(perms))
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => (BTreeMap::new(), None),
         Err(e) => return Err(io(path)(e)),
     };
     cameras.insert(serial.to_owned(), to_rows(camera_in_base));
-    write_whole(path, format_extrinsics(&cameras).as_bytes())?;
+    let text = format_extrinsics(&cameras).map_err(|e| file_error(path, e.to_string()))?;
+    write_whole(&target, text.as_bytes(), permissions)?;
     Ok(cameras)
 }
 
-/// Replaces `path` by `bytes` through a synced temporary file and a rename.
-fn write_whole(path: &Path, bytes: &[u8]) -> Result<(), CalibrationError> {
+/// An exclusive advisory lock on `<path>.lock` (created if missing), held until the file
+/// returned is dropped.
+fn lock_beside(path: &Path) -> Result<std::fs::File, CalibrationError> {
+    let mut name = path.as_os_str().to_owned();
+    name.push(".lock");
+    let name = PathBuf::from(name);
+    let f = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&name)
+        .map_err(io(&name))?;
+    f.lock().map_err(io(&name))?;
+    Ok(f)
+}
+
+/// Replaces `path` by `bytes` through a synced temporary file (with the old file's
+/// `permissions`, when there was one) and a rename, then syncs the directory.
+fn write_whole(
+    path: &Path,
+    bytes: &[u8],
+    permissions: Option<std::fs::Permissions>,
+) -> Result<(), CalibrationError> {
     let mut partial = path.as_os_str().to_owned();
     partial.push(format!(".{}.partial", std::process::id()));
     let partial = PathBuf::from(partial);
     let written = (|| {
         let mut f = std::fs::File::create(&partial).map_err(io(&partial))?;
+        if let Some(p) = permissions {
+            f.set_permissions(p).map_err(io(&partial))?;
+        }
         f.write_all(bytes).map_err(io(&partial))?;
         f.sync_all().map_err(io(&partial))?;
-        std::fs::rename(&partial, path).map_err(io(path))?;
-        let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
-        std::fs::File::open(dir.unwrap_or(Path::new(".")))
-            .and_then(|d| d.sync_all())
-            .map_err(io(path))
+        std::fs::rename(&partial, path).map_err(io(path))
     })();
     if written.is_err() {
-        // Best effort: the error says what failed.
+        // Best effort: the error says what failed; the old file is untouched.
         let _ = std::fs::remove_file(&partial);
     }
-    written
+    written?;
+    // The new file is in place; a failure here only means it might not survive a crash.
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+    let dir = dir.unwrap_or(Path::new("."));
+    std::fs::File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(io(dir))
 }
 
 #[cfg(test)]
@@ -165,13 +213,39 @@ mod tests {
         assert_eq!(back["111"], to_rows(&camera(1.5)));
         assert_eq!(back["222"], to_rows(&camera(2.0)));
         assert_eq!(all, back);
-        // No temporary file is left beside it.
-        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
+        // No temporary file is left beside it (only the writers' lock file).
+        let mut names: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["cams.json", "cams.json.lock"]);
         // The sidecar's shape: rows of four numbers, the last [0, 0, 0, 1].
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
         assert_eq!(v["222"][3], serde_json::json!([0.0, 0.0, 0.0, 1.0]));
         assert_eq!(v["222"][0][3], serde_json::json!(2.0));
+    }
+
+    #[test]
+    fn a_symlink_is_followed_and_permissions_kept() {
+        use std::os::unix::fs::PermissionsExt;
+        let d = dir("symlink");
+        let real = d.join("real.json");
+        update_extrinsics(&real, "a", &camera(1.0)).unwrap();
+        std::fs::set_permissions(&real, std::fs::Permissions::from_mode(0o640)).unwrap();
+        let link = d.join("cams.json");
+        std::os::unix::fs::symlink(&real, &link).unwrap();
+        update_extrinsics(&link, "b", &camera(2.0)).unwrap();
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(read_extrinsics(&real).unwrap().len(), 2);
+        let mode = std::fs::metadata(&real).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o640);
     }
 
     #[test]
@@ -200,6 +274,11 @@ mod tests {
         assert!(e.to_string().contains("printable"), "{e}");
         let e = update_extrinsics(&path, "a\nb", &camera(1.0)).unwrap_err();
         assert!(e.to_string().contains("printable"), "{e}");
+        let e = update_extrinsics(&path, " 123", &camera(1.0)).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "camera serial \" 123\": must be 1 to 64 printable characters without spaces at the ends"
+        );
         let e = update_extrinsics(&d.join("no/such/dir/cams.json"), "a", &camera(1.0)).unwrap_err();
         assert!(matches!(e, CalibrationError::Io { .. }), "{e}");
     }

@@ -26,9 +26,8 @@
 //! the median difference exceeds [`MAX_TURN_MISMATCH_RAD`] the samples are refused with
 //! the worst motion named (mismatched pairs, degrees for radians). The other setup's
 //! motions turn by the same angles, so a wrong `setup` shows in the residuals instead. The
-//! motions' rotation axes must not all be parallel (the second singular value of
-//! `Σ α·βᵀ` at least [`MIN_AXIS_SPREAD`] of the first): a robot that only turns its last
-//! joint cannot say how far along that axis the camera is. Each sample's residual
+//! motions' rotation axes must not all be parallel (see [`MIN_AXIS_SPREAD`]): a robot
+//! that only turns its last joint cannot say how far along that axis the camera is. Each sample's residual
 //! compares the marker pose the result predicts in the camera with the detected one.
 
 use nalgebra::{Matrix3, Translation3, UnitQuaternion, Vector3};
@@ -45,9 +44,18 @@ pub const MAX_MOTION_RAD: f64 = 3.0;
 /// the motions: a rigid setup turns both by the same angle, so more means mismatched
 /// samples, the wrong setup, or poses in other units.
 pub const MAX_TURN_MISMATCH_RAD: f64 = 0.05;
-/// The least ratio of the second to the first singular value of the motions' axis
-/// alignment (1 for well spread axes, 0 for parallel ones).
-pub const MIN_AXIS_SPREAD: f64 = 0.05;
+/// The least axis spread of the motions: the square root of the ratio of the second to
+/// the first singular value of their axis alignment `Σ β·αᵀ`. Those singular values
+/// are the motions' squared turns summed along principal axes, so the spread is the
+/// ratio of the RMS turn about the second axis to that about the first (1 for evenly
+/// spread axes, 0 for parallel ones): 0.1 accepts 6° tilts among 60° rolls.
+pub const MIN_AXIS_SPREAD: f64 = 0.1;
+/// The most samples a solve takes: every pair of them is a motion, so the work and the
+/// memory grow with the square of their number (500 samples: 124 750 motions, 16 MB).
+pub const MAX_SAMPLES: usize = 500;
+/// The least ratio of the smallest to the largest eigenvalue of the translation's normal
+/// equations (the axis spread check keeps real sets well above it).
+const MIN_TRANSLATION_CONDITION: f64 = 1e-3;
 
 /// Where the camera and the marker are.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -100,6 +108,8 @@ pub struct Residuals {
     pub max_translation_m: f64,
     /// The sample (from 0) with the largest position difference.
     pub worst: usize,
+    /// The sample (from 0) with the largest rotation difference.
+    pub worst_rotation: usize,
 }
 
 /// A hand-eye result.
@@ -126,6 +136,13 @@ pub fn solve(setup: Setup, samples: &[Sample]) -> Result<HandEye, CalibrationErr
             got: samples.len(),
         });
     }
+    if samples.len() > MAX_SAMPLES {
+        return Err(CalibrationError::TooMany {
+            what: "hand-eye samples",
+            limit: MAX_SAMPLES,
+            got: samples.len(),
+        });
+    }
     for (i, s) in samples.iter().enumerate() {
         check_finite(&format!("sample {i} flange_in_base"), &s.flange_in_base)?;
         check_finite(&format!("sample {i} marker_in_camera"), &s.marker_in_camera)?;
@@ -136,6 +153,12 @@ pub fn solve(setup: Setup, samples: &[Sample]) -> Result<HandEye, CalibrationErr
     let camera = Transform::from_parts(Translation3::from(t_x), r_x);
     let marker = mean_marker(setup, samples, &camera)?;
     let residuals = residuals(setup, samples, &camera, &marker);
+    // Finite inputs so large that the arithmetic overflowed: no answer rather than NaN.
+    check_finite("the camera", &camera)
+        .and_then(|()| check_finite("the marker", &marker))
+        .map_err(|_| {
+            CalibrationError::Degenerate("the solution is not finite (inputs too large)".into())
+        })?;
     Ok(HandEye {
         setup,
         camera,
@@ -155,7 +178,7 @@ struct Motion {
 
 /// Every motion of the sample pairs `i < j`.
 fn motions(setup: Setup, s: &[Sample]) -> Vec<Motion> {
-    let mut out = Vec::with_capacity(s.len() * (s.len() - 1) / 2);
+    let mut out = Vec::with_capacity(s.len() * s.len().saturating_sub(1) / 2);
     for (i, a) in s.iter().enumerate() {
         for (j, b) in s.iter().enumerate().skip(i + 1) {
             let (e_i, e_j) = (a.flange_in_base, b.flange_in_base);
@@ -182,7 +205,9 @@ fn rotation(motions: &[Motion]) -> Result<(UnitQuaternion<f64>, usize), Calibrat
     for m in motions {
         let (angle_a, angle_b) = (m.a.rotation.angle(), m.b.rotation.angle());
         mismatch.push(((angle_a - angle_b).abs(), m));
-        if !(MIN_MOTION_RAD..=MAX_MOTION_RAD).contains(&angle_a) {
+        // Both turns in range: one outlier detection near 0 or π must not steer the fit.
+        let range = MIN_MOTION_RAD..=MAX_MOTION_RAD;
+        if !(range.contains(&angle_a) && range.contains(&angle_b)) {
             continue;
         }
         // α = R_X·β: the rotation that best maps the β onto the α.
@@ -214,7 +239,11 @@ fn rotation(motions: &[Motion]) -> Result<(UnitQuaternion<f64>, usize), Calibrat
     let s = h.singular_values();
     let mut s: Vec<f64> = s.iter().copied().collect();
     s.sort_by(|a, b| b.total_cmp(a));
-    let spread = if s[0] > 0.0 { s[1] / s[0] } else { 0.0 };
+    let spread = if s[0] > 0.0 {
+        (s[1] / s[0]).sqrt()
+    } else {
+        0.0
+    };
     if spread.is_nan() || spread < MIN_AXIS_SPREAD {
         return Err(CalibrationError::Degenerate(format!(
             "the flange turned about (nearly) one axis only (axis spread {spread:.3}, at \
@@ -242,7 +271,7 @@ fn translation(
     }
     let e = n.symmetric_eigenvalues();
     let (lo, hi) = (e.min(), e.max());
-    if !(hi > 0.0 && lo / hi >= 1e-8) {
+    if !(hi > 0.0 && lo / hi >= MIN_TRANSLATION_CONDITION) {
         return Err(CalibrationError::Degenerate(
             "the motions do not fix the camera's position (too little rotation)".into(),
         ));
@@ -307,6 +336,7 @@ fn residuals(
         rms_translation_m: 0.0,
         max_translation_m: 0.0,
         worst: 0,
+        worst_rotation: 0,
     };
     for (i, s) in samples.iter().enumerate() {
         let p = predicted_marker_in_camera(setup, s, camera, marker);
@@ -314,7 +344,9 @@ fn residuals(
         let dt = (p.translation.vector - s.marker_in_camera.translation.vector).norm();
         r.rms_rotation_rad += da * da;
         r.rms_translation_m += dt * dt;
-        r.max_rotation_rad = r.max_rotation_rad.max(da);
+        if da > r.max_rotation_rad {
+            (r.max_rotation_rad, r.worst_rotation) = (da, i);
+        }
         if dt > r.max_translation_m {
             (r.max_translation_m, r.worst) = (dt, i);
         }

@@ -230,3 +230,74 @@ fn the_wrong_setup_shows_in_the_residuals() {
         Err(e) => panic!("the wrong setup should solve, badly: {e}"),
     }
 }
+
+fn add_noise(rng: &mut Rng, s: &mut [Sample], m: f64, rad: f64) {
+    for v in s {
+        let dt: [f64; 3] = std::array::from_fn(|_| rng.range(-m, m));
+        let dr: [f64; 3] = std::array::from_fn(|_| rng.range(-rad, rad));
+        v.marker_in_camera = pose(dt, dr) * v.marker_in_camera;
+    }
+}
+
+#[test]
+fn noisy_eye_in_hand() {
+    let mut rng = Rng(9);
+    let x = pose([0.06, 0.0, 0.05], [0.0, -0.3, 1.2]);
+    let y = pose([0.45, -0.1, 0.02], [0.0, 0.0, 0.7]);
+    let mut s = samples_for(Setup::EyeInHand, &flanges(&mut rng, 15, 0.5), &x, &y);
+    add_noise(&mut rng, &mut s, 1e-3, 0.005);
+    let r = solve(Setup::EyeInHand, &s).unwrap();
+    let dt = (r.camera.translation.vector - x.translation.vector).norm();
+    let da = (r.camera.rotation.inverse() * x.rotation).angle();
+    assert!(dt < 5e-3 && da < 0.01, "camera off by {dt} m, {da} rad");
+}
+
+#[test]
+fn outlier_detections_are_named_not_fatal() {
+    let mut rng = Rng(10);
+    let (x, y) = eye_to_hand_truth();
+    let mut s = samples_for(Setup::EyeToHand, &flanges(&mut rng, 15, 0.5), &x, &y);
+    add_noise(&mut rng, &mut s, 5e-4, 0.003);
+    // Two detections with the marker's rotation badly wrong (a flipped board pose).
+    for i in [3, 11] {
+        s[i].marker_in_camera.rotation =
+            UnitQuaternion::from_euler_angles(0.0, 0.8, 0.0) * s[i].marker_in_camera.rotation;
+    }
+    let r = solve(Setup::EyeToHand, &s).unwrap();
+    assert!(
+        [3, 11].contains(&r.residuals.worst_rotation),
+        "{:?}",
+        r.residuals
+    );
+    assert!(r.residuals.max_rotation_rad > 0.3, "{:?}", r.residuals);
+}
+
+#[test]
+fn turns_near_half_a_turn_stay_out_of_the_rotation_fit() {
+    let (x, y) = eye_to_hand_truth();
+    let mut rng = Rng(11);
+    let mut es = flanges(&mut rng, 6, 0.4);
+    // Two postures with the wrist rolled by almost π against the first.
+    for k in [1.0, -1.0] {
+        let mut q = HOME;
+        q[6] = k * (std::f64::consts::PI - 0.05);
+        es.push(flange_from_joints(&q).unwrap());
+    }
+    let s = samples_for(Setup::EyeToHand, &es, &x, &y);
+    let r = solve(Setup::EyeToHand, &s).unwrap();
+    assert!(
+        r.rotation_motions < 28,
+        "{} of 28 motions",
+        r.rotation_motions
+    );
+    assert!(max_diff(&r.camera, &x) < 1e-9);
+}
+
+#[test]
+fn too_many_samples_are_refused() {
+    let (x, y) = eye_to_hand_truth();
+    let e = flange_from_joints(&HOME).unwrap();
+    let s = samples_for(Setup::EyeToHand, &vec![e; MAX_SAMPLES + 1], &x, &y);
+    let err = solve(Setup::EyeToHand, &s).unwrap_err();
+    assert_eq!(err.to_string(), "hand-eye samples: at most 500, got 501");
+}

@@ -102,7 +102,7 @@ pub fn from_rows(what: &str, rows: &[[f64; 4]; 4]) -> Result<Transform, Calibrat
     check_translation(what, &t)?;
     let r = Matrix3::from_fn(|i, j| rows[i][j]);
     let off = (r.transpose() * r - Matrix3::identity()).abs().max();
-    if off > ROTATION_TOLERANCE || r.determinant() <= 0.0 {
+    if !(off <= ROTATION_TOLERANCE && r.determinant() > 0.0) {
         return Err(bad(
             what,
             format!(
@@ -141,11 +141,6 @@ pub fn nearest_rotation(m: &Matrix3<f64>) -> Option<Rotation3<f64>> {
     r.iter()
         .all(|v| v.is_finite())
         .then(|| Rotation3::from_matrix_unchecked(r))
-}
-
-/// The angle (rad, in `[0, π]`) of a rotation.
-pub fn angle_rad(q: &UnitQuaternion<f64>) -> f64 {
-    q.angle()
 }
 
 #[cfg(test)]

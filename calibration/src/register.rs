@@ -9,9 +9,11 @@
 //!   t = b̄ − R·ā
 //! ```
 //!
-//! The points must span a plane: the second principal spread of the `a` points (the
-//! root mean square distance from their best line) must be at least [`MIN_SPREAD_M`],
-//! or the rotation about that line is undetermined and the pairs are refused. Residuals
+//! The points must span a plane: their root mean square distance from their best line
+//! must be at least [`MIN_SPREAD_M`], or the rotation about that line is not fixed and
+//! the pairs are refused. The residuals cannot show that rotation's error (it moves the
+//! points along no direction they constrain), so the bound is generous: spread the
+//! points over tens of centimetres where you can. Residuals
 //! `|R·a_i + t − b_i|` come back with the worst pair, so that a wrong correspondence
 //! stands out.
 
@@ -20,9 +22,10 @@ use nalgebra::{Matrix3, Point3, Translation3, UnitQuaternion, Vector3};
 use crate::CalibrationError;
 use crate::pose::{Transform, nearest_rotation};
 
-/// The least spread (m, RMS distance from the points' best-fitting line) for which the
-/// rotation about that line counts as determined.
-pub const MIN_SPREAD_M: f64 = 1e-3;
+/// The least spread (m, RMS distance of the points from their best-fitting line) for
+/// which the rotation about that line counts as fixed: with 1 mm touch noise its error
+/// is then at most about 0.05 rad, and it falls as the spread grows.
+pub const MIN_SPREAD_M: f64 = 0.02;
 
 /// A fitted transform and how well it fits.
 #[derive(Debug, Clone, PartialEq)]
@@ -40,7 +43,7 @@ pub struct Registration {
 /// The transform taking `a[i]` onto `b[i]` (see the module docs).
 pub fn register_points(a: &[[f64; 3]], b: &[[f64; 3]]) -> Result<Registration, CalibrationError> {
     if a.len() != b.len() {
-        return Err(CalibrationError::Degenerate(format!(
+        return Err(CalibrationError::Inconsistent(format!(
             "{} points in one frame, {} in the other",
             a.len(),
             b.len()
@@ -71,8 +74,8 @@ pub fn register_points(a: &[[f64; 3]], b: &[[f64; 3]]) -> Result<Registration, C
     let n = pa.len() as f64;
     let ca = pa.iter().sum::<Vector3<f64>>() / n;
     let cb = pb.iter().sum::<Vector3<f64>>() / n;
-    let spread = second_spread_m(&pa, &ca);
-    if spread < MIN_SPREAD_M {
+    let spread = line_spread_m(&pa, &ca);
+    if spread.is_nan() || spread < MIN_SPREAD_M {
         return Err(CalibrationError::Degenerate(format!(
             "the points lie within {spread:.2e} m of a line (at least {MIN_SPREAD_M} m off it \
              is needed to fix the rotation about it)"
@@ -99,6 +102,11 @@ pub fn register_points(a: &[[f64; 3]], b: &[[f64; 3]]) -> Result<Registration, C
             (max_m, worst) = (e, i);
         }
     }
+    if !(sq.is_finite() && t.iter().all(|v| v.is_finite())) {
+        return Err(CalibrationError::Degenerate(
+            "the solution is not finite (inputs too large)".into(),
+        ));
+    }
     Ok(Registration {
         transform,
         rms_m: (sq / n).sqrt(),
@@ -107,9 +115,9 @@ pub fn register_points(a: &[[f64; 3]], b: &[[f64; 3]]) -> Result<Registration, C
     })
 }
 
-/// The points' RMS distance from their best line through `c`: the square root of the
-/// second eigenvalue of their covariance.
-fn second_spread_m(p: &[Vector3<f64>], c: &Vector3<f64>) -> f64 {
+/// The points' RMS distance from their best line through their centroid `c`: the
+/// square root of the sum of the two smaller eigenvalues of their covariance.
+fn line_spread_m(p: &[Vector3<f64>], c: &Vector3<f64>) -> f64 {
     let cov: Matrix3<f64> = p
         .iter()
         .map(|v| (v - c) * (v - c).transpose())
@@ -117,7 +125,7 @@ fn second_spread_m(p: &[Vector3<f64>], c: &Vector3<f64>) -> f64 {
         / p.len() as f64;
     let mut e: Vec<f64> = cov.symmetric_eigenvalues().iter().copied().collect();
     e.sort_by(|a, b| b.total_cmp(a));
-    e.get(1).copied().unwrap_or(0.0).max(0.0).sqrt()
+    e.iter().skip(1).sum::<f64>().max(0.0).sqrt()
 }
 
 #[cfg(test)]
@@ -175,7 +183,8 @@ mod tests {
 
     #[test]
     fn refusals() {
-        let line = [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.2, 0.0, 1e-5]];
+        // 1 cm off a 40 cm line: the rotation about it is not fixed well enough.
+        let line = [[0.0, 0.0, 0.0], [0.2, 0.0, 0.01], [0.4, 0.0, 0.0]];
         let e = register_points(&line, &line).unwrap_err();
         assert!(matches!(e, CalibrationError::Degenerate(_)), "{e}");
         assert!(e.to_string().contains("of a line"), "{e}");
@@ -183,6 +192,7 @@ mod tests {
         assert_eq!(e.to_string(), "point pairs: 3 needed, got 2");
         let e = register_points(&line, &line[..2]).unwrap_err();
         assert!(e.to_string().contains("3 points in one frame, 2"), "{e}");
+        assert!(matches!(e, CalibrationError::Inconsistent(_)), "{e}");
         let mut bad = line;
         bad[1][2] = f64::NAN;
         let e = register_points(&line, &bad).unwrap_err();
@@ -224,7 +234,7 @@ mod tests {
                     prop_assert!(r.rms_m < 2e-3);
                 }
                 Err(CalibrationError::Degenerate(_)) => {
-                    prop_assert!(second_spread_m(
+                    prop_assert!(line_spread_m(
                         &pts.iter().map(|p| Vector3::from(*p)).collect::<Vec<_>>(),
                         &(pts.iter().map(|p| Vector3::from(*p)).sum::<Vector3<f64>>() / pts.len() as f64),
                     ) < MIN_SPREAD_M);

@@ -11,7 +11,7 @@
 //! # ... or the xArm 7's joint angles, from which the flange pose is computed
 //! # xarm_joints_rad = [0.0, -0.247, 0.0, 0.909, 0.0, 1.156, 0.0]
 //! # the marker in the camera (any detector: an ArUco or ChArUco board pose, ...)
-//! marker_in_camera = { translation_m = [0.02, -0.05, 0.61], rotation_wxyz = [0.1, 0.9, 0.3, 0.2] }
+//! marker_in_camera = { translation_m = [0.02, -0.05, 0.61], rotation_wxyz = [0.1, 0.9, 0.3, 0.3] }
 //! ```
 //!
 //! Point pairs, one `[[pair]]` per physical point (at least three, not on one line):

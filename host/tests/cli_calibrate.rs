@@ -33,11 +33,12 @@ fn inline(t: &Transform) -> String {
     format!("{{ translation_m = {tr:?}, rotation_wxyz = {q:?} }}")
 }
 
-/// Twelve postures around the xArm's home, as joint angles.
+/// Twelve distinct postures around the xArm's home, as joint angles.
 fn postures() -> Vec<[f64; 7]> {
     (0..12)
         .map(|i| {
-            let s = |k: usize| (((i * 7 + k * 3) % 11) as f64 / 10.0 - 0.5) * 0.8;
+            // A different fraction for each joint and posture (13 is prime, i < 13).
+            let s = |k: usize| (((i * (k + 2) + 3 * k) % 13) as f64 / 12.0 - 0.5) * 0.8;
             [
                 s(0),
                 -0.247 + s(1),
@@ -52,8 +53,14 @@ fn postures() -> Vec<[f64; 7]> {
 }
 
 /// A samples file for a fixed camera `x` and a flange marker `y`; `bump` moves one
-/// detection by that many metres.
-fn eye_to_hand_file(path: &Path, x: &Transform, y: &Transform, bump: Option<(usize, f64)>) {
+/// detection by that many metres, `turn` turns one by that many radians.
+fn eye_to_hand_file(
+    path: &Path,
+    x: &Transform,
+    y: &Transform,
+    bump: Option<(usize, f64)>,
+    turn: Option<(usize, f64)>,
+) {
     let mut s = String::from("setup = \"eye-to-hand\"\n");
     for (i, q) in postures().iter().enumerate() {
         let mut c = x.inverse() * flange_from_joints(q).unwrap() * y;
@@ -61,6 +68,11 @@ fn eye_to_hand_file(path: &Path, x: &Transform, y: &Transform, bump: Option<(usi
             && i == j
         {
             c.translation.vector.x += d;
+        }
+        if let Some((j, a)) = turn
+            && i == j
+        {
+            c.rotation = UnitQuaternion::from_euler_angles(a, 0.0, 0.0) * c.rotation;
         }
         s += &format!(
             "\n[[sample]]\nxarm_joints_rad = {q:?}\nmarker_in_camera = {}\n",
@@ -82,7 +94,7 @@ fn marker() -> Transform {
 fn hand_eye_writes_the_camera_and_keeps_the_others() {
     let d = dir("hand-eye");
     let (samples, cams) = (d.join("samples.toml"), d.join("cams.json"));
-    eye_to_hand_file(&samples, &camera(), &marker(), None);
+    eye_to_hand_file(&samples, &camera(), &marker(), None, None);
     let other = "{\"other\": [[0.0, -1.0, 0.0, 0.125], [1.0, 0.0, 0.0, 0.5], [0.0, 0.0, 1.0, 0.75], [0.0, 0.0, 0.0, 1.0]]}";
     std::fs::write(&cams, other).unwrap();
     let out = dexmulti()
@@ -95,7 +107,10 @@ fn hand_eye_writes_the_camera_and_keeps_the_others() {
     let t = text(&out);
     assert!(out.status.success(), "{t}");
     assert!(t.contains("hand-eye (eye-to-hand): 12 samples"), "{t}");
-    assert!(t.contains("camera in base: translation_m = [1.05"), "{t}");
+    assert!(
+        t.contains("camera in base: translation_m = [1.050000, -0.200000, 0.700000]"),
+        "{t}"
+    );
     assert!(t.contains("wrote camera 233722070001"), "{t}");
     let all = read_extrinsics(&cams).unwrap();
     let got = all["233722070001"];
@@ -118,7 +133,7 @@ fn hand_eye_writes_the_camera_and_keeps_the_others() {
 fn a_bad_detection_writes_nothing_and_is_named() {
     let d = dir("bad-detection");
     let (samples, cams) = (d.join("samples.toml"), d.join("cams.json"));
-    eye_to_hand_file(&samples, &camera(), &marker(), Some((4, 0.05)));
+    eye_to_hand_file(&samples, &camera(), &marker(), Some((4, 0.05)), None);
     let out = dexmulti()
         .args(["calibrate", "hand-eye", "--samples"])
         .arg(&samples)
@@ -134,6 +149,38 @@ fn a_bad_detection_writes_nothing_and_is_named() {
     );
     assert!(!cams.exists());
     assert!(!t.contains("panicked"), "{t}");
+}
+
+#[test]
+fn a_turned_detection_is_refused_by_its_rotation_residual() {
+    let d = dir("turned");
+    let (samples, cams) = (d.join("samples.toml"), d.join("cams.json"));
+    // The marker's rotation alone wrong in one detection; positions stay right.
+    eye_to_hand_file(&samples, &camera(), &marker(), None, Some((7, 0.4)));
+    let before = "{\"a\": [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]}";
+    std::fs::write(&cams, before).unwrap();
+    let run = |extra: &[&str]| {
+        dexmulti()
+            .args(["calibrate", "hand-eye", "--samples"])
+            .arg(&samples)
+            .args(["--serial", "1", "--extrinsics"])
+            .arg(&cams)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let out = run(&["--max-rms-m", "1.0"]);
+    let t = text(&out);
+    assert!(!out.status.success(), "{t}");
+    assert!(
+        t.contains("above --max-rms-rad 0.02") && t.contains("(worst: sample 7)"),
+        "{t}"
+    );
+    assert_eq!(std::fs::read_to_string(&cams).unwrap(), before);
+    // Looser limits accept it.
+    let out = run(&["--max-rms-m", "1.0", "--max-rms-rad", "1.0"]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert_eq!(read_extrinsics(&cams).unwrap().len(), 2);
 }
 
 #[test]
@@ -168,6 +215,43 @@ fn points_give_the_camera() {
     for (g, w) in got.iter().flatten().zip(want.iter().flatten()) {
         assert!((g - w).abs() < 1e-9, "{got:?} vs {want:?}");
     }
+}
+
+#[test]
+fn points_with_a_wrong_pair_leave_the_file_alone() {
+    let d = dir("points-refused");
+    let (pairs, cams) = (d.join("pairs.toml"), d.join("cams.json"));
+    let x = camera();
+    let mut s = String::new();
+    for (i, p) in [
+        [0.0, 0.0, 0.6],
+        [0.2, 0.0, 0.62],
+        [0.0, 0.2, 0.7],
+        [0.2, 0.2, 0.55],
+    ]
+    .iter()
+    .enumerate()
+    {
+        let mut b: [f64; 3] = (x * Point3::from(*p)).coords.into();
+        if i == 2 {
+            b[2] += 0.04;
+        }
+        s += &format!("[[pair]]\ncamera_m = {p:?}\nbase_m = {b:?}\n");
+    }
+    std::fs::write(&pairs, s).unwrap();
+    let before = "{\"cam-a\": [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]}\n";
+    std::fs::write(&cams, before).unwrap();
+    let out = dexmulti()
+        .args(["calibrate", "points", "--pairs"])
+        .arg(&pairs)
+        .args(["--serial", "cam-a", "--extrinsics"])
+        .arg(&cams)
+        .output()
+        .unwrap();
+    let t = text(&out);
+    assert!(!out.status.success(), "{t}");
+    assert!(t.contains("nothing written"), "{t}");
+    assert_eq!(std::fs::read_to_string(&cams).unwrap(), before);
 }
 
 #[test]

@@ -112,7 +112,7 @@ fn compare(setup: Setup, name: &str, x: Transform, y: Transform) {
         );
         if method == "PARK" {
             assert!(
-                rot < 1e-9 && pos < 1e-9,
+                rot < 1e-12 && pos < 1e-12,
                 "PARK differs from ours: {rot:e}, {pos:e} m"
             );
         } else {

@@ -78,8 +78,9 @@ fn check_limit(name: &str, v: f64) -> anyhow::Result<()> {
 
 fn pose_line(name: &str, t: &Transform) -> String {
     let (tr, q) = to_parts(t);
+    // Micrometres and nine quaternion digits for reading; the file gets every bit.
     format!(
-        "{name}: translation_m = [{}, {}, {}], rotation_wxyz = [{}, {}, {}, {}]",
+        "{name}: translation_m = [{:.6}, {:.6}, {:.6}], rotation_wxyz = [{:.9}, {:.9}, {:.9}, {:.9}]",
         tr[0], tr[1], tr[2], q[0], q[1], q[2], q[3]
     )
 }
@@ -96,7 +97,7 @@ fn hand_eye_cmd(args: &HandEyeArgs) -> anyhow::Result<()> {
     }
     let r = hand_eye::solve(setup, &samples)
         .with_context(|| format!("hand-eye calibration from {}", args.samples.display()))?;
-    let motions = samples.len() * (samples.len() - 1) / 2;
+    let motions = samples.len() * samples.len().saturating_sub(1) / 2;
     let kind = match setup {
         Setup::EyeToHand => "eye-to-hand",
         Setup::EyeInHand => "eye-in-hand",
@@ -118,11 +119,11 @@ fn hand_eye_cmd(args: &HandEyeArgs) -> anyhow::Result<()> {
         res.rms_rotation_rad,
         res.max_rotation_rad
     );
-    if res.rms_rotation_rad > args.max_rms_rad {
+    if res.rms_rotation_rad.is_nan() || res.rms_rotation_rad > args.max_rms_rad {
         return Err(CalibrationError::Residuals(format!(
             "rotation rms {:.6} rad is above --max-rms-rad {}; check the detections (worst: \
              sample {}) and that the marker is rigid",
-            res.rms_rotation_rad, args.max_rms_rad, res.worst
+            res.rms_rotation_rad, args.max_rms_rad, res.worst_rotation
         ))
         .into());
     }
@@ -157,7 +158,7 @@ fn points_cmd(args: &PointsArgs) -> anyhow::Result<()> {
 
 /// Refuses a result above the residual limit; else writes it when asked to.
 fn accept(out: &Output, camera_in_base: &Transform, rms_m: f64, worst: &str) -> anyhow::Result<()> {
-    if rms_m > out.max_rms_m {
+    if rms_m.is_nan() || rms_m > out.max_rms_m {
         return Err(CalibrationError::Residuals(format!(
             "position rms {rms_m:.6} m is above --max-rms-m {} (worst: {worst}); nothing written",
             out.max_rms_m
