@@ -77,7 +77,10 @@ pub fn parse_extrinsics(
             .flatten();
         let rows =
             rows.ok_or_else(|| file_error(path, format!("camera {serial:?}: not a 4x4 matrix")))?;
-        check_serial(&serial).map_err(|e| file_error(path, e.to_string()))?;
+        // Read as written: only new serials are checked ([`check_serial`]).
+        if serial.is_empty() {
+            return Err(file_error(path, "an empty camera serial".into()));
+        }
         from_rows(&format!("camera {serial:?}"), &rows)
             .map_err(|e| file_error(path, e.to_string()))?;
         out.insert(serial, rows);
@@ -102,8 +105,9 @@ pub fn format_extrinsics(cameras: &BTreeMap<String, Rows>) -> Result<String, ser
 /// does not exist; every other camera kept). Returns the cameras the file now holds.
 ///
 /// A symbolic link is followed, so that the file it points to is updated and the link
-/// stays valid. Writers take turns through an advisory lock on `<file>.lock` beside it:
-/// two calibrations of different cameras at once must not undo each other.
+/// stays valid. Writers take turns through an advisory lock on `<file>.lock` beside the
+/// file written (the link's target): two calibrations of different cameras at once must
+/// not undo each other. The lock waits for as long as another writer holds it.
 pub fn update_extrinsics(
     path: &Path,
     serial: &str,
@@ -111,11 +115,7 @@ pub fn update_extrinsics(
 ) -> Result<BTreeMap<String, Rows>, CalibrationError> {
     check_serial(serial)?;
     crate::pose::check_finite(&format!("camera {serial:?}"), camera_in_base)?;
-    let target = match std::fs::canonicalize(path) {
-        Ok(p) => p,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => path.to_path_buf(),
-        Err(e) => return Err(io(path)(e)),
-    };
+    let target = link_target(path)?;
     let _lock = lock_beside(&target)?;
     let (mut cameras, permissions) = match std::fs::read_to_string(&target) {
         Ok(text) => {
@@ -133,18 +133,46 @@ pub fn update_extrinsics(
     Ok(cameras)
 }
 
+/// Where a write to `path` goes: `path` itself, or the file a symbolic link at `path`
+/// points to (followed link by link, also when that file does not exist yet).
+fn link_target(path: &Path) -> Result<PathBuf, CalibrationError> {
+    let mut p = path.to_path_buf();
+    // Links to links are followed too; a loop ends in the OS's error on the write.
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let to = std::fs::read_link(&p).map_err(io(&p))?;
+                p = match p.parent() {
+                    Some(dir) if to.is_relative() => dir.join(to),
+                    _ => to,
+                };
+            }
+            Ok(_) => return Ok(p),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(p),
+            Err(e) => return Err(io(&p)(e)),
+        }
+    }
+    Ok(p)
+}
+
 /// An exclusive advisory lock on `<path>.lock` (created if missing), held until the file
 /// returned is dropped.
 fn lock_beside(path: &Path) -> Result<std::fs::File, CalibrationError> {
     let mut name = path.as_os_str().to_owned();
     name.push(".lock");
     let name = PathBuf::from(name);
-    let f = std::fs::OpenOptions::new()
+    let f = match std::fs::OpenOptions::new()
         .create(true)
         .truncate(false)
         .write(true)
         .open(&name)
-        .map_err(io(&name))?;
+    {
+        // Another user's lock file: a lock on a read-only handle works as well.
+        Err(e) if e.kind() == std::io::ErrorKind::PermissionDenied => {
+            std::fs::File::open(&name).map_err(io(&name))?
+        }
+        other => other.map_err(io(&name))?,
+    };
     f.lock().map_err(io(&name))?;
     Ok(f)
 }
@@ -178,7 +206,14 @@ fn write_whole(
     let dir = dir.unwrap_or(Path::new("."));
     std::fs::File::open(dir)
         .and_then(|d| d.sync_all())
-        .map_err(io(dir))
+        .map_err(|e| CalibrationError::File {
+            path: path.to_path_buf(),
+            reason: format!(
+                "written, but its directory {} could not be synced ({e}): a crash now may \
+                 bring the old file back",
+                dir.display()
+            ),
+        })
 }
 
 #[cfg(test)]
@@ -246,6 +281,21 @@ mod tests {
         assert_eq!(read_extrinsics(&real).unwrap().len(), 2);
         let mode = std::fs::metadata(&real).unwrap().permissions().mode() & 0o777;
         assert_eq!(mode, 0o640);
+    }
+
+    #[test]
+    fn a_dangling_symlink_is_followed() {
+        let d = dir("dangling");
+        let link = d.join("cams.json");
+        std::os::unix::fs::symlink("real.json", &link).unwrap();
+        update_extrinsics(&link, "a", &camera(1.0)).unwrap();
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(read_extrinsics(&d.join("real.json")).unwrap().len(), 1);
     }
 
     #[test]

@@ -5,26 +5,48 @@
 
 use std::path::Path;
 
+use calibration::Transform;
 use calibration::extrinsics::parse_extrinsics;
 use calibration::hand_eye::solve;
+use calibration::pose::to_parts;
 use calibration::register::register_points;
-use calibration::samples::{parse_hand_eye, parse_point_pairs};
+use calibration::samples::{flange_from_joints, parse_hand_eye, parse_point_pairs};
+use nalgebra::{Translation3, UnitQuaternion};
 use proptest::prelude::*;
 
-const SAMPLES: &str = r#"setup = "eye-to-hand"
-[[sample]]
-xarm_joints_rad = [0.0, -0.247, 0.0, 0.909, 0.0, 1.156, 0.0]
-marker_in_camera = { translation_m = [0.02, -0.05, 0.61], rotation_wxyz = [0.1, 0.9, 0.3, 0.3] }
-[[sample]]
-xarm_joints_rad = [0.3, -0.1, 0.2, 0.7, -0.2, 1.0, 0.4]
-marker_in_camera = { translation_m = [0.05, -0.02, 0.58], rotation_wxyz = [0.6, 0.8, 0.0, 0.0] }
-[[sample]]
-flange_in_base = { translation_m = [0.4, 0.1, 0.3], rotation_wxyz = [0.0, 1.0, 0.0, 0.0] }
-marker_in_camera = { translation_m = [-0.03, 0.01, 0.63], rotation_wxyz = [0.0, 0.6, 0.8, 0.0] }
-[[sample]]
-xarm_joints_rad = [-0.4, -0.3, -0.2, 1.1, 0.3, 1.3, -0.6]
-marker_in_camera = { translation_m = [0.0, 0.04, 0.6], rotation_wxyz = [0.5, 0.5, 0.5, 0.5] }
-"#;
+/// A consistent eye-to-hand samples file: six xArm postures, their exact detections of
+/// a marker on the flange (so that the undamaged file solves), one of them as a pose.
+fn samples_text() -> String {
+    let pose = |t: [f64; 3], rpy: [f64; 3]| {
+        Transform::from_parts(
+            Translation3::from(t),
+            UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+        )
+    };
+    let (x, y) = (
+        pose([1.1, 0.1, 0.6], [-2.0, 0.1, 1.5]),
+        pose([0.0, 0.02, 0.05], [0.1, 0.0, 0.3]),
+    );
+    let mut s = String::from("setup = \"eye-to-hand\"\n");
+    for i in 0..6 {
+        let q: [f64; 7] = std::array::from_fn(|j| {
+            [0.0, -0.247, 0.0, 0.909, 0.0, 1.156, 0.0][j]
+                + 0.1 * (((i * (j + 2) + j) % 7) as f64 - 3.0)
+        });
+        let e = flange_from_joints(&q).unwrap();
+        let (ct, cq) = to_parts(&(x.inverse() * e * y));
+        s += "\n[[sample]]\n";
+        if i == 2 {
+            let (et, eq) = to_parts(&e);
+            s +=
+                &format!("flange_in_base = {{ translation_m = {et:?}, rotation_wxyz = {eq:?} }}\n");
+        } else {
+            s += &format!("xarm_joints_rad = {q:?}\n");
+        }
+        s += &format!("marker_in_camera = {{ translation_m = {ct:?}, rotation_wxyz = {cq:?} }}\n");
+    }
+    s
+}
 
 const PAIRS: &str = "[[pair]]\ncamera_m = [0.0, 0.0, 0.6]\nbase_m = [0.5, 0.1, 0.0]\n\
 [[pair]]\ncamera_m = [0.2, 0.0, 0.6]\nbase_m = [0.7, 0.1, 0.0]\n\
@@ -79,8 +101,22 @@ fn everything(text: &str) -> Result<(), TestCaseError> {
     if let Ok((setup, samples)) = parse_hand_eye(text, p)
         && let Ok(r) = solve(setup, &samples)
     {
-        prop_assert!(r.camera.translation.vector.iter().all(|v| v.is_finite()));
-        prop_assert!(r.residuals.rms_translation_m.is_finite());
+        for t in [&r.camera, &r.marker] {
+            let q = t.rotation.quaternion();
+            prop_assert!(t.translation.vector.iter().all(|v| v.is_finite()));
+            prop_assert!([q.w, q.i, q.j, q.k].iter().all(|v| v.is_finite()));
+        }
+        let e = &r.residuals;
+        prop_assert!(
+            [
+                e.rms_translation_m,
+                e.max_translation_m,
+                e.rms_rotation_rad,
+                e.max_rotation_rad
+            ]
+            .iter()
+            .all(|v| v.is_finite())
+        );
     }
     if let Ok((a, b)) = parse_point_pairs(text, p)
         && let Ok(r) = register_points(&a, &b)
@@ -109,14 +145,16 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 512, rng_seed: proptest::test_runner::RngSeed::Fixed(0xbad_f11e), ..ProptestConfig::default() })]
 
     #[test]
-    fn replaced_numbers(which in 0usize..3, k in 0usize..200, v in 0usize..SPECIAL.len()) {
-        let text = [SAMPLES, PAIRS, CAMS][which];
+    fn replaced_numbers(which in 0usize..3, k in 0usize..400, v in 0usize..SPECIAL.len()) {
+        let samples = samples_text();
+        let text = [samples.as_str(), PAIRS, CAMS][which];
         everything(&replace_number(text, k, SPECIAL[v]))?;
     }
 
     #[test]
     fn cut_and_truncated(which in 0usize..3, a in 0.0f64..1.0, b in 0.0f64..1.0) {
-        let text = [SAMPLES, PAIRS, CAMS][which];
+        let samples = samples_text();
+        let text = [samples.as_str(), PAIRS, CAMS][which];
         everything(&cut(text, a, b))?;
         everything(&cut(text, a, 1.0))?;
     }
@@ -130,10 +168,10 @@ proptest! {
 #[test]
 fn the_undamaged_files_parse() {
     let p = Path::new("f");
-    let (setup, samples) = parse_hand_eye(SAMPLES, p).unwrap();
-    assert_eq!(samples.len(), 4);
-    // These hand-written detections are not one rigid setup: refused, not solved.
-    assert!(solve(setup, &samples).is_err());
+    let (setup, samples) = parse_hand_eye(&samples_text(), p).unwrap();
+    assert_eq!(samples.len(), 6);
+    let r = solve(setup, &samples).unwrap();
+    assert!(r.residuals.max_translation_m < 1e-9, "{:?}", r.residuals);
     let (a, b) = parse_point_pairs(PAIRS, p).unwrap();
     assert!(register_points(&a, &b).unwrap().rms_m < 1e-12);
     assert_eq!(parse_extrinsics(CAMS, p).unwrap().len(), 2);

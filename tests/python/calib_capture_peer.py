@@ -8,6 +8,11 @@
       and the largest pose error against the rendered truth.
   calib_capture_peer.py xarm HOST
       Reads the joints through xarm-python-sdk with read_xarm_joints; prints them as JSON.
+  calib_capture_peer.py quaternions
+      rotation_to_wxyz on rotations that take each of its four branches, and random ones,
+      checked by turning the quaternion back into a matrix; prints the worst error.
+  calib_capture_peer.py outfile DIR
+      check_out and append_sample on new, empty, matching and mismatching files.
 
 SPEC.json: {"setup": ..., "board": {"cols", "rows", "square_m", "marker_m",
 "dictionary"}, "camera_matrix": 3x3, "size": [w, h], "seed": int,
@@ -56,7 +61,7 @@ def render_mode(spec_path, out_path):
         gray = render(board, b["cols"], b["rows"], b["square_m"], spec["camera_matrix"],
                       v["board_in_camera"], spec["size"], rng)
         try:
-            t, q, n = capture.board_pose(gray, board, spec["camera_matrix"], None)
+            t, q, n, px = capture.board_pose(gray, board, spec["camera_matrix"], None)
         except ValueError as e:
             refused.append(f"view {i}: {e}")
             continue
@@ -64,7 +69,8 @@ def render_mode(spec_path, out_path):
         err_m = max(err_m, float(np.linalg.norm(np.asarray(t) - truth[:3, 3])))
         err_rad = max(err_rad, quat_angle(q, capture.rotation_to_wxyz(truth[:3, :3])))
         capture.append_sample(out_path, spec["setup"],
-                              capture.format_sample(v["joints_rad"], t, q, f"view {i}, {n} corners"))
+                              capture.format_sample(v["joints_rad"], t, q,
+                                                    f"view {i}, {n} corners, {px:.2f} px"))
         captured += 1
     print(json.dumps({"captured": captured, "refused": refused,
                       "max_error_m": err_m, "max_error_rad": err_rad}))
@@ -79,10 +85,74 @@ def xarm_mode(host):
         arm.disconnect()
 
 
+def matrix_of(q):
+    w, x, y, z = q
+    return [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+
+
+def quaternions_mode():
+    import random
+    rng = random.Random(5)
+    cases = [
+        [1.0, 0.0, 0.0, 0.0],            # trace > 0
+        [0.0, 1.0, 0.0, 0.0],            # 180 degrees about x: the x branch
+        [0.0, 0.0, 1.0, 0.0],            # about y: the y branch
+        [0.0, 0.0, 0.0, 1.0],            # about z: the z branch
+        [0.1, 0.7, 0.7, 0.1],
+        [0.05, 0.1, 0.2, 0.97],
+    ]
+    for _ in range(1000):
+        q = [rng.gauss(0, 1) for _ in range(4)]
+        cases.append(q)
+    worst = 0.0
+    for q in cases:
+        n = math.sqrt(sum(v * v for v in q))
+        q = [v / n for v in q]
+        got = capture.rotation_to_wxyz(matrix_of(q))
+        if got[0] < 0:
+            raise SystemExit(f"w < 0 for {q}: {got}")
+        back = matrix_of(got)
+        want = matrix_of(q)
+        worst = max(worst, max(abs(back[i][j] - want[i][j]) for i in range(3) for j in range(3)))
+    print(json.dumps({"cases": len(cases), "max_error": worst}))
+
+
+def outfile_mode(d):
+    path = os.path.join(d, "samples.toml")
+    sample = capture.format_sample([0.0] * 7, [0.0, 0.0, 0.5], [1.0, 0.0, 0.0, 0.0])
+    results = {"new": capture.check_out(path, "eye-to-hand")}
+    open(path, "w").close()
+    results["empty"] = capture.check_out(path, "eye-to-hand")
+    capture.append_sample(path, "eye-to-hand", sample)
+    capture.append_sample(path, "eye-to-hand", sample)
+    results["after_two"] = capture.check_out(path, "eye-to-hand")
+    try:
+        capture.check_out(path, "eye-in-hand")
+        results["mismatch"] = "accepted"
+    except ValueError as e:
+        results["mismatch"] = str(e)
+    bad = os.path.join(d, "no-setup.toml")
+    with open(bad, "w") as f:
+        f.write(sample)
+    try:
+        capture.check_out(bad, "eye-to-hand")
+        results["no_setup"] = "accepted"
+    except ValueError as e:
+        results["no_setup"] = str(e)
+    results["path"] = path
+    print(json.dumps(results))
+
+
 if __name__ == "__main__":
     if len(sys.argv) == 4 and sys.argv[1] == "render":
         render_mode(sys.argv[2], sys.argv[3])
     elif len(sys.argv) == 3 and sys.argv[1] == "xarm":
         xarm_mode(sys.argv[2])
+    elif len(sys.argv) == 2 and sys.argv[1] == "quaternions":
+        quaternions_mode()
+    elif len(sys.argv) == 3 and sys.argv[1] == "outfile":
+        outfile_mode(sys.argv[2])
     else:
         sys.exit(__doc__)

@@ -2,7 +2,8 @@
 //! xarm-python-sdk, unmodified, through `tests/python/calib_capture_peer.py`:
 //! - its board detection on rendered views of a ChArUco board on the xArm's flange,
 //!   written as a samples file that `calibration` reads and solves back to the camera;
-//! - its joint reading from the dexmulti xArm emulator through the SDK.
+//! - its joint reading from the dexmulti xArm emulator through the SDK;
+//! - its rotation-to-quaternion conversion and its handling of the samples file.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::process::Command;
@@ -25,13 +26,13 @@ fn pose(t: [f64; 3], rpy: [f64; 3]) -> Transform {
 }
 
 /// Postures around home: joint `j` of posture `i` moved by a fixed pattern within
-/// ±0.2 rad (every posture distinct).
+/// ±0.3 rad (distinct for every `i < 17`: 17 is prime).
 fn postures(n: usize) -> Vec<[f64; 7]> {
     (0..n)
         .map(|i| {
             std::array::from_fn(|j| {
-                let f = ((i * (j + 2) + 5 * j) % 11) as f64 / 10.0 - 0.5;
-                HOME[j] + 0.4 * f
+                let f = ((i * (j + 2) + 5 * j) % 17) as f64 / 16.0 - 0.5;
+                HOME[j] + 0.6 * f
             })
         })
         .collect()
@@ -160,4 +161,66 @@ fn joints_come_from_the_xarm_through_the_sdk() {
         assert!((g - w).abs() < 1e-4, "{got:?} vs {want:?}");
     }
     emulator.stop();
+}
+
+/// Runs the peer with `args`; its JSON line.
+fn peer_json(python: &std::path::Path, args: &[&str]) -> serde_json::Value {
+    let out = Command::new(python)
+        .arg(peer_script("calib_capture_peer.py"))
+        .args(args)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "capture peer failed: {stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or_else(|| panic!("no JSON line in {stdout}"));
+    serde_json::from_str(line).unwrap()
+}
+
+#[test]
+fn quaternions_of_every_branch() {
+    let Some(python) = python_peer("quaternions_of_every_branch") else {
+        return;
+    };
+    let v = peer_json(&python, &["quaternions"]);
+    assert_eq!(v["cases"], 1006, "{v}");
+    assert!(v["max_error"].as_f64().unwrap() < 1e-12, "{v}");
+}
+
+#[test]
+fn the_samples_file_is_never_mixed() {
+    let Some(python) = python_peer("the_samples_file_is_never_mixed") else {
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("dexmulti-capture-out-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let v = peer_json(&python, &["outfile", dir.to_str().unwrap()]);
+    assert_eq!(v["new"], 0, "{v}");
+    assert_eq!(v["empty"], 0, "{v}");
+    assert_eq!(v["after_two"], 2, "{v}");
+    assert!(
+        v["mismatch"]
+            .as_str()
+            .unwrap()
+            .ends_with("holds eye-to-hand samples; this session is eye-in-hand: use another --out"),
+        "{v}"
+    );
+    assert!(
+        v["no_setup"]
+            .as_str()
+            .unwrap()
+            .ends_with("exists but has no setup line"),
+        "{v}"
+    );
+    // An empty file got its setup line before the samples: the Rust reader takes it.
+    let (setup, s) = read_hand_eye(std::path::Path::new(v["path"].as_str().unwrap())).unwrap();
+    assert_eq!(setup, Setup::EyeToHand);
+    assert_eq!(s.len(), 2);
 }

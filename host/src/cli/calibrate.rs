@@ -112,17 +112,18 @@ fn hand_eye_cmd(args: &HandEyeArgs) -> anyhow::Result<()> {
     let res = &r.residuals;
     crate::outln!(
         "residuals (marker in camera, predicted vs detected): position rms {:.6} m, max {:.6} m \
-         (sample {}, from 0); rotation rms {:.6} rad, max {:.6} rad",
+         (sample {}, from 0); rotation rms {:.6} rad, max {:.6} rad (sample {})",
         res.rms_translation_m,
         res.max_translation_m,
         res.worst,
         res.rms_rotation_rad,
-        res.max_rotation_rad
+        res.max_rotation_rad,
+        res.worst_rotation
     );
     if res.rms_rotation_rad.is_nan() || res.rms_rotation_rad > args.max_rms_rad {
         return Err(CalibrationError::Residuals(format!(
             "rotation rms {:.6} rad is above --max-rms-rad {}; check the detections (worst: \
-             sample {}) and that the marker is rigid",
+             sample {}) and that the marker is rigid; nothing written",
             res.rms_rotation_rad, args.max_rms_rad, res.worst_rotation
         ))
         .into());
