@@ -21,6 +21,24 @@ fn dir(name: &str) -> PathBuf {
     d
 }
 
+/// `dexmulti calibrate KIND --INPUT-FLAG input --serial S --extrinsics cams [extra]`.
+fn calibrate(
+    what: &[&str; 2],
+    input: &Path,
+    serial: &str,
+    cams: &Path,
+    extra: &[&str],
+) -> std::process::Output {
+    dexmulti()
+        .args(["calibrate", what[0], what[1]])
+        .arg(input)
+        .args(["--serial", serial, "--extrinsics"])
+        .arg(cams)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 fn pose(t: [f64; 3], rpy: [f64; 3]) -> Transform {
     Transform::from_parts(
         Translation3::from(t),
@@ -97,13 +115,13 @@ fn hand_eye_writes_the_camera_and_keeps_the_others() {
     eye_to_hand_file(&samples, &camera(), &marker(), None, None);
     let other = "{\"other\": [[0.0, -1.0, 0.0, 0.125], [1.0, 0.0, 0.0, 0.5], [0.0, 0.0, 1.0, 0.75], [0.0, 0.0, 0.0, 1.0]]}";
     std::fs::write(&cams, other).unwrap();
-    let out = dexmulti()
-        .args(["calibrate", "hand-eye", "--samples"])
-        .arg(&samples)
-        .args(["--serial", "233722070001", "--extrinsics"])
-        .arg(&cams)
-        .output()
-        .unwrap();
+    let out = calibrate(
+        &["hand-eye", "--samples"],
+        &samples,
+        "233722070001",
+        &cams,
+        &[],
+    );
     let t = text(&out);
     assert!(out.status.success(), "{t}");
     assert!(t.contains("hand-eye (eye-to-hand): 12 samples"), "{t}");
@@ -134,13 +152,7 @@ fn a_bad_detection_writes_nothing_and_is_named() {
     let d = dir("bad-detection");
     let (samples, cams) = (d.join("samples.toml"), d.join("cams.json"));
     eye_to_hand_file(&samples, &camera(), &marker(), Some((4, 0.05)), None);
-    let out = dexmulti()
-        .args(["calibrate", "hand-eye", "--samples"])
-        .arg(&samples)
-        .args(["--serial", "1", "--extrinsics"])
-        .arg(&cams)
-        .output()
-        .unwrap();
+    let out = calibrate(&["hand-eye", "--samples"], &samples, "1", &cams, &[]);
     let t = text(&out);
     assert!(!out.status.success(), "{t}");
     assert!(
@@ -159,16 +171,7 @@ fn a_turned_detection_is_refused_by_its_rotation_residual() {
     eye_to_hand_file(&samples, &camera(), &marker(), None, Some((7, 0.4)));
     let before = "{\"a\": [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]}";
     std::fs::write(&cams, before).unwrap();
-    let run = |extra: &[&str]| {
-        dexmulti()
-            .args(["calibrate", "hand-eye", "--samples"])
-            .arg(&samples)
-            .args(["--serial", "1", "--extrinsics"])
-            .arg(&cams)
-            .args(extra)
-            .output()
-            .unwrap()
-    };
+    let run = |extra: &[&str]| calibrate(&["hand-eye", "--samples"], &samples, "1", &cams, extra);
     let out = run(&["--max-rms-m", "1.0"]);
     let t = text(&out);
     assert!(!out.status.success(), "{t}");
@@ -200,13 +203,7 @@ fn points_give_the_camera() {
         s += &format!("[[pair]]\ncamera_m = {p:?}\nbase_m = {b:?}\n");
     }
     std::fs::write(&pairs, s).unwrap();
-    let out = dexmulti()
-        .args(["calibrate", "points", "--pairs"])
-        .arg(&pairs)
-        .args(["--serial", "cam-a", "--extrinsics"])
-        .arg(&cams)
-        .output()
-        .unwrap();
+    let out = calibrate(&["points", "--pairs"], &pairs, "cam-a", &cams, &[]);
     let t = text(&out);
     assert!(out.status.success(), "{t}");
     assert!(t.contains("points: 5 pairs"), "{t}");
@@ -241,13 +238,7 @@ fn points_with_a_wrong_pair_leave_the_file_alone() {
     std::fs::write(&pairs, s).unwrap();
     let before = "{\"cam-a\": [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]}\n";
     std::fs::write(&cams, before).unwrap();
-    let out = dexmulti()
-        .args(["calibrate", "points", "--pairs"])
-        .arg(&pairs)
-        .args(["--serial", "cam-a", "--extrinsics"])
-        .arg(&cams)
-        .output()
-        .unwrap();
+    let out = calibrate(&["points", "--pairs"], &pairs, "cam-a", &cams, &[]);
     let t = text(&out);
     assert!(!out.status.success(), "{t}");
     assert!(t.contains("nothing written"), "{t}");

@@ -78,25 +78,15 @@ fn rendered_board_views_calibrate_the_camera() {
     std::fs::create_dir_all(&dir).unwrap();
     let (spec_path, samples) = (dir.join("spec.json"), dir.join("samples.toml"));
     std::fs::write(&spec_path, spec.to_string()).unwrap();
-    let out = Command::new(python)
-        .arg(peer_script("calib_capture_peer.py"))
-        .arg("render")
-        .arg(&spec_path)
-        .arg(&samples)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "capture peer failed: {stdout}{}",
-        String::from_utf8_lossy(&out.stderr)
+    let report = peer_json(
+        &python,
+        &[
+            "render",
+            spec_path.to_str().unwrap(),
+            samples.to_str().unwrap(),
+        ],
     );
-    println!("{stdout}");
-    let line = stdout
-        .lines()
-        .find(|l| l.starts_with('{'))
-        .unwrap_or_else(|| panic!("no JSON line in {stdout}"));
-    let report: serde_json::Value = serde_json::from_str(line).unwrap();
+    println!("{report}");
     assert!(report["captured"].as_u64().unwrap() >= 10, "{report}");
     let refused = report["refused"].as_array().unwrap();
     assert!(
@@ -131,23 +121,8 @@ fn joints_come_from_the_xarm_through_the_sdk() {
     config.model.initial_joints_rad = [0.1, -0.3, 0.2, 0.8, -0.15, 1.0, 0.35];
     let emulator = XarmEmulator::start(&config)
         .unwrap_or_else(|e| panic!("the SDK test needs the default ports on 127.0.0.1: {e}"));
-    let out = Command::new(python)
-        .arg(peer_script("calib_capture_peer.py"))
-        .args(["xarm", "127.0.0.1"])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "capture peer failed: {stdout}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     // The SDK logs to stdout too: the result is the JSON line.
-    let line = stdout
-        .lines()
-        .find(|l| l.starts_with('{'))
-        .unwrap_or_else(|| panic!("no JSON line in {stdout}"));
-    let v: serde_json::Value = serde_json::from_str(line).unwrap();
+    let v = peer_json(&python, &["xarm", "127.0.0.1"]);
     let got: Vec<f64> = v["joints_rad"]
         .as_array()
         .unwrap()
