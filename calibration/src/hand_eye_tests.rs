@@ -92,11 +92,7 @@ fn noisy_detections_give_millimetres() {
     let (x, y) = eye_to_hand_truth();
     let mut s = samples_for(Setup::EyeToHand, &flanges(&mut rng, 15, 0.5), &x, &y);
     // A marker detector's noise: 1 mm and 0.3° a sample.
-    for v in &mut s {
-        let dt: [f64; 3] = std::array::from_fn(|_| rng.range(-1e-3, 1e-3));
-        let dr: [f64; 3] = std::array::from_fn(|_| rng.range(-0.005, 0.005));
-        v.marker_in_camera = pose(dt, dr) * v.marker_in_camera;
-    }
+    add_noise(&mut rng, &mut s, 1e-3, 0.005);
     let r = solve(Setup::EyeToHand, &s).unwrap();
     let dt = (r.camera.translation.vector - x.translation.vector).norm();
     let da = (r.camera.rotation.inverse() * x.rotation).angle();
